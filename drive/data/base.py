@@ -1,0 +1,199 @@
+"""What every video reader shares: a list of clip records, lazy decoding per clip, transforms, the Clip."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from torch.utils.data import Dataset
+
+from .clip import Clip
+from .errors import DatasetError
+from .transforms import Resize, Transform
+
+
+@dataclass(frozen=True)
+class ClipRecord:
+    """One clip as a list file (or a folder walk) describes it, before anything is decoded.
+
+    Frame numbers are 0-based indices into the source video; ``end`` is inclusive.
+    """
+
+    video_id: str
+    label: int
+    start: int
+    end: int
+    toa: int | None  # source frame index of the accident, None for negatives
+    source: str  # "path:line" (or path) of the entry, for error messages
+    meta: dict[str, Any] = field(default_factory=dict, compare=False)
+
+    def sampled_indices(self, interval: int) -> np.ndarray:
+        return np.arange(self.start, self.end + 1, interval, dtype=np.int64)
+
+    def sampled_toa(self, interval: int) -> int | None:
+        """Index into the sampled frames of the last sampled frame at or before the accident frame."""
+        return None if self.toa is None else (self.toa - self.start) // interval
+
+
+def parse_point_lines(path: Path, lines: list[str], rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Parse the ``x,y`` lines at 0-based ``rows`` of a coordinate file.
+
+    Returns (T, 2) float32 points and a (T,) mask that is True where x > 0 and y > 0 (DADA's ``0,0`` means
+    "no fixation"). Line numbers in errors are 1-based, as editors show them.
+    """
+    if len(rows) and rows[-1] >= len(lines):
+        raise DatasetError(path, f"has {len(lines)} lines but frame {int(rows[-1])} needs line {int(rows[-1]) + 1}")
+    points = np.zeros((len(rows), 2), dtype=np.float32)
+    for i, row in enumerate(rows):
+        points[i] = parse_point(path, lines[row], int(row) + 1)
+    mask = (points[:, 0] > 0) & (points[:, 1] > 0)
+    points[~mask] = 0.0
+    return points, mask
+
+
+def parse_point(path: Path | str, text: str, line: int) -> tuple[float, float]:
+    parts = text.strip().split(",")
+    if len(parts) != 2:
+        raise DatasetError(path, f"expected 'x,y', got {text.strip()!r}", line)
+    try:
+        x, y = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise DatasetError(path, f"expected two numbers 'x,y', got {text.strip()!r}", line) from None
+    if not (np.isfinite(x) and np.isfinite(y)) or x < 0 or y < 0:
+        raise DatasetError(path, f"coordinates must be finite and >= 0, got {text.strip()!r}", line)
+    return x, y
+
+
+def read_lines(path: Path) -> list[str]:
+    if not path.is_file():
+        raise DatasetError(path, "file not found")
+    try:
+        return path.read_text().splitlines()
+    except (OSError, UnicodeDecodeError) as err:
+        raise DatasetError(path, f"cannot read: {err}") from None
+
+
+def safe_join(root: Path, relative: str, where: str, line: int | None = None) -> Path:
+    """``root / relative``, refusing absolute paths and paths that escape ``root`` (``../``)."""
+    if not relative or Path(relative).is_absolute() or ".." in Path(relative).parts or "\\" in relative:
+        raise DatasetError(where, f"id {relative!r} is empty, absolute or escapes the dataset root", line)
+    return root / relative
+
+
+class VideoClipDataset(Dataset, ABC):
+    """A sized, indexable dataset of :class:`Clip`, decoding one clip per ``__getitem__``.
+
+    Subclasses provide the records and three readers (frames, saliency, fixations) for one record. The
+    dataset holds only the records, so it pickles cheaply into ``DataLoader`` workers.
+    """
+
+    format: str = ""
+
+    def __init__(
+        self,
+        records: list[ClipRecord],
+        frame_interval: int = 1,
+        transform: Transform | None = None,
+        saliency_size: tuple[int, int] | None = None,
+    ):
+        if frame_interval < 1:
+            raise ValueError(f"frame_interval must be >= 1, got {frame_interval}")
+        self.records = records
+        self.frame_interval = frame_interval
+        self.transform = transform
+        self.saliency_size = tuple(saliency_size) if saliency_size else None
+
+    def __len__(self) -> int:
+        return len(self.records)
+
+    def __getitem__(self, index: int) -> Clip:
+        if not -len(self) <= index < len(self):
+            raise IndexError(f"clip index {index} out of range for {len(self)} clips")
+        record = self.records[index]
+        indices = record.sampled_indices(self.frame_interval)
+        frames, source_fps = self.read_frames(record, indices)
+        source_size = frames.shape[1:3]
+        saliency = self.read_saliency(record, indices, source_size)
+        fixations, mask = self.read_fixations(record, indices, source_size)
+        risk = self.read_risk(record, indices)
+        if self.transform is not None:
+            frames = self.transform.frames(frames)
+            if saliency is not None:
+                saliency = self.transform.maps(saliency, self.saliency_size)
+            fixations = self.transform.points(fixations, source_size)
+            fixations[~mask] = 0.0
+        if saliency is not None and self.saliency_size and saliency.shape[1:] != self.saliency_size:
+            saliency = Resize(self.saliency_size).maps(saliency)
+        return Clip(
+            video_id=record.video_id,
+            frames=frames,
+            fps=source_fps / self.frame_interval,
+            label=record.label,
+            toa=record.sampled_toa(self.frame_interval),
+            fixations=fixations.astype(np.float32),
+            fixation_mask=mask,
+            saliency=None if saliency is None else np.clip(saliency, 0.0, 1.0).astype(np.float32),
+            frame_indices=indices,
+            source_fps=source_fps,
+            risk=risk,
+            meta={"source": record.source, "start": record.start, "end": record.end, **record.meta},
+        )
+
+    # Subclasses implement these three for one record.
+    @abstractmethod
+    def read_frames(self, record: ClipRecord, indices: np.ndarray) -> tuple[np.ndarray, float]:
+        """(T, H, W, 3) uint8 RGB source frames and the source fps."""
+
+    def read_saliency(self, record: ClipRecord, indices: np.ndarray, size: tuple[int, int]) -> np.ndarray | None:
+        """(T, H, W) float32 maps in [0, 1] at the source frame size, or None."""
+        return None
+
+    def read_fixations(
+        self, record: ClipRecord, indices: np.ndarray, size: tuple[int, int]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(T, 2) float32 (x, y) source pixels and a (T,) bool mask; no fixations by default."""
+        return np.zeros((len(indices), 2), np.float32), np.zeros(len(indices), bool)
+
+    def risk_path(self, record: ClipRecord) -> Path | None:
+        """Where a synthetic dataset keeps the record's ground-truth risk (one value per video frame)."""
+        return None
+
+    def read_risk(self, record: ClipRecord, indices: np.ndarray) -> np.ndarray | None:
+        """(T,) float32 time to collision in seconds (``inf`` = none) when the dataset has a risk file."""
+        path = self.risk_path(record)
+        if path is None or not path.is_file():
+            return None
+        lines = read_lines(path)
+        if indices[-1] >= len(lines):
+            raise DatasetError(path, f"has {len(lines)} lines but frame {int(indices[-1])} needs line "
+                                     f"{int(indices[-1]) + 1}")
+        values = np.empty(len(indices), np.float32)
+        for i, row in enumerate(indices):
+            try:
+                values[i] = float(lines[row])
+            except ValueError:
+                raise DatasetError(path, f"expected a number of seconds or 'inf', got {lines[row]!r}",
+                                   int(row) + 1) from None
+        return values
+
+
+def check_points_inside(path: Path | str, points: np.ndarray, mask: np.ndarray, size: tuple[int, int],
+                        rows: np.ndarray) -> None:
+    """Fixations must lie on the frame (x <= W, y <= H); the first offender is reported with its line."""
+    height, width = size
+    outside = mask & ((points[:, 0] > width) | (points[:, 1] > height))
+    if outside.any():
+        i = int(np.argmax(outside))
+        raise DatasetError(path, f"fixation ({points[i, 0]:g}, {points[i, 1]:g}) lies outside the "
+                                 f"{width}x{height} frame", int(rows[i]) + 1)
+
+
+def gray_to_unit(maps: np.ndarray) -> np.ndarray:
+    return maps.astype(np.float32) / 255.0
+
+
+def unit_to_gray(maps: np.ndarray) -> np.ndarray:
+    return np.round(np.clip(maps, 0.0, 1.0) * 255).astype(np.uint8)

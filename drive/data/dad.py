@@ -1,0 +1,160 @@
+"""DAD (Chan et al., ACCV 2016; ``field_survey.md`` §4.1): videos, and separately the per-clip feature files.
+
+Videos::
+
+    <root>/videos/{training,testing}/{positive,negative}/<name>.mp4     100 frames at 20 fps
+
+Every positive has its accident at frame 90 (0-based index into the 100 frames); negatives have none. DAD has
+no driver fixations or saliency maps, so ``fixation_mask`` is all False and ``saliency`` is None.
+
+Features (for feature-based models such as DSA, UString, DSTA), either layout::
+
+    <root>/features/{training,testing}/batch_NNN.npz    data (B,100,20,D) labels (B,2) det (B,100,19,6) ID (B,)
+    <root>/vgg16_features/{training,testing}/*.npz      one clip per file: data (100,20,D) labels (2,) det ID
+
+``labels`` is one-hot with [0, 1] = positive.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .base import ClipRecord, VideoClipDataset
+from .clip import Clip, FeatureClip
+from .errors import DatasetError
+from .video import read_frames, write_video
+
+SPLITS = ("training", "testing")
+SPLIT_ALIASES = {"train": "training", "test": "testing"}
+NUM_FRAMES = 100
+FPS = 20.0
+TOA = 90
+FEATURE_FOLDERS = ("features", "vgg16_features")
+
+
+def split_name(split: str) -> str:
+    name = SPLIT_ALIASES.get(split, split)
+    if name not in SPLITS:
+        raise ValueError(f"unknown DAD split {split!r}; expected one of {SPLITS} (or train/test)")
+    return name
+
+
+def list_videos(root: Path, split: str) -> list[tuple[Path, int]]:
+    """(path, label) of every video of a split, positives first, each folder sorted by name."""
+    base = root / "videos" / split_name(split)
+    if not base.is_dir():
+        raise DatasetError(base, "DAD split folder not found (expected videos/<split>/{positive,negative})")
+    found = []
+    for folder, label in (("positive", 1), ("negative", 0)):
+        found += [(p, label) for p in sorted((base / folder).glob("*.mp4"))]
+    if not found:
+        raise DatasetError(base, "no .mp4 videos under positive/ or negative/")
+    return found
+
+
+class DadDataset(VideoClipDataset):
+    """DAD video clips: ``num_frames`` frames at ``fps``, accident at frame ``toa`` for positives."""
+
+    format = "dad"
+
+    def __init__(self, root: str | Path, split: str = "training", frame_interval: int = 1, transform=None,
+                 saliency_size=None, num_frames: int = NUM_FRAMES, toa: int = TOA, fps: float = FPS):
+        if not 0 <= toa < num_frames:
+            raise ValueError(f"toa {toa} must index one of the {num_frames} frames")
+        self.fps = fps
+        root = Path(root)
+        records = [
+            ClipRecord(
+                video_id=f"{split_name(split)}/{'positive' if label else 'negative'}/{path.stem}",
+                label=label, start=0, end=num_frames - 1, toa=toa if label else None, source=str(path),
+                meta={"path": str(path)},
+            )
+            for path, label in list_videos(root, split)
+        ]
+        super().__init__(records, frame_interval, transform, saliency_size)
+
+    def risk_path(self, record):
+        path = Path(record.meta["path"])
+        split, folder = path.parent.parent.name, path.parent.name
+        return path.parents[3] / "risk" / split / folder / f"{path.stem}.txt"
+
+    def read_frames(self, record, indices):
+        return read_frames(record.meta["path"], indices), self.fps
+
+
+def write_dad_video(root: str | Path, split: str, name: str, clip: Clip, codec: str | None = None) -> Path:
+    """Write one full DAD clip (every frame) as ``videos/<split>/<positive|negative>/<name>.mp4``."""
+    folder = "positive" if clip.label else "negative"
+    path = Path(root) / "videos" / split_name(split) / folder / f"{name}.mp4"
+    write_video(path, clip.frames, clip.fps, codec)
+    return path
+
+
+class DadFeatureDataset:
+    """DAD feature clips (:class:`FeatureClip`), loaded one file member at a time.
+
+    Indexing reads only the ``labels`` arrays up front; ``data``/``det`` are read on access.
+    """
+
+    format = "dad_features"
+
+    def __init__(self, root: str | Path, split: str = "training", toa: int = TOA, fps: float = FPS):
+        self.toa, self.fps = toa, fps
+        root = Path(root)
+        folders = [root / name / split_name(split) for name in FEATURE_FOLDERS if (root / name).is_dir()]
+        if not folders:
+            raise DatasetError(root, f"no feature folder ({' or '.join(FEATURE_FOLDERS)}/<split>) found")
+        self.files = sorted(p for folder in folders for p in folder.glob("*.npz"))
+        if not self.files:
+            raise DatasetError(folders[0], "no .npz feature files")
+        self.index: list[tuple[Path, int | None, int]] = []  # (file, row in a batch file or None, label)
+        for path in self.files:
+            labels = self._load(path, "labels")
+            if labels.ndim == 1:
+                self.index.append((path, None, self._label(path, labels)))
+            else:
+                self.index += [(path, row, self._label(path, labels[row])) for row in range(len(labels))]
+
+    @staticmethod
+    def _load(path: Path, key: str) -> np.ndarray:
+        try:
+            with np.load(path, allow_pickle=False) as archive:
+                if key not in archive:
+                    raise DatasetError(path, f"missing array {key!r} (has {sorted(archive.files)})")
+                return archive[key]
+        except (OSError, ValueError) as err:
+            raise DatasetError(path, f"unreadable feature file: {err}") from None
+
+    @staticmethod
+    def _label(path: Path, one_hot: np.ndarray) -> int:
+        if one_hot.shape != (2,) or sorted(one_hot.tolist()) != [0, 1]:
+            raise DatasetError(path, f"labels must be one-hot of length 2, got {one_hot.tolist()}")
+        return int(one_hot[1] == 1)
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def __getitem__(self, i: int) -> FeatureClip:
+        path, row, label = self.index[i]
+        with np.load(path, allow_pickle=False) as archive:
+            missing = {"data", "labels"} - set(archive.files)
+            if missing:
+                raise DatasetError(path, f"missing arrays {sorted(missing)}")
+            pick = (lambda a: a) if row is None else (lambda a: a[row])
+            features = pick(archive["data"]).astype(np.float32)
+            det = pick(archive["det"]).astype(np.float32) if "det" in archive.files else None
+            ident = pick(archive["ID"]) if "ID" in archive.files else None
+        if features.ndim != 3:
+            raise DatasetError(path, f"data must be (T, N, D) per clip, got {features.shape}")
+        if label and not self.toa < len(features):
+            raise DatasetError(path, f"clip has {len(features)} frames, fewer than toa {self.toa} + 1")
+        if ident is None:
+            video_id = path.stem if row is None else f"{path.stem}/{row}"
+        else:
+            ident = np.asarray(ident).item()
+            video_id = ident.decode() if isinstance(ident, bytes) else str(ident)
+        return FeatureClip(video_id=video_id, features=features, label=label,
+                           toa=self.toa if label else None, fps=self.fps, detections=det,
+                           meta={"path": str(path), "row": row})

@@ -1,0 +1,111 @@
+"""``open_dataset``: one entry point for every format, with layout detection."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .clip import Clip
+from .dad import FEATURE_FOLDERS, DadDataset, DadFeatureDataset
+from .dada2000 import ANNOTATION_FILE, Dada2000Dataset
+from .dada_small import PHASES, DadaSmallDataset
+from .errors import DatasetError
+from .transforms import Transform, make_transform
+
+log = logging.getLogger("drive.data")
+
+FORMATS = {
+    "dada_small": DadaSmallDataset,
+    "dada2000": Dada2000Dataset,
+    "dad": DadDataset,
+    "dad_features": DadFeatureDataset,
+}
+
+
+def detect_format(root: str | Path) -> str:
+    """Name the layout found at ``root``; raise :class:`DatasetError` when none (or several) match."""
+    root = Path(root)
+    if not root.is_dir():
+        raise DatasetError(root, "dataset root is not a folder")
+    found = []
+    if any((root / phase / f"{phase}.txt").is_file() for phase in PHASES):
+        found.append("dada_small")
+    if (root / ANNOTATION_FILE).is_file():
+        found.append("dada2000")
+    if (root / "videos").is_dir():
+        found.append("dad")
+    elif any((root / name).is_dir() for name in FEATURE_FOLDERS):
+        found.append("dad_features")
+    if len(found) != 1:
+        what = "no known layout" if not found else f"several layouts ({', '.join(found)})"
+        raise DatasetError(root, f"found {what}; pass format= one of {sorted(FORMATS)}")
+    return found[0]
+
+
+def open_dataset(
+    root: str | Path,
+    format: str = "auto",
+    split: str | None = "training",
+    frame_interval: int = 1,
+    transform: Transform | str | None = None,
+    size: tuple[int, int] | None = None,
+    saliency_size: tuple[int, int] | None = None,
+    **options,
+):
+    """Open a dataset as a sized, indexable sequence of :class:`Clip` (``FeatureClip`` for ``dad_features``).
+
+    Args:
+        root: dataset root as downloaded (or as written by ``drive-synth``).
+        format: one of ``dada_small``, ``dada2000``, ``dad``, ``dad_features`` or ``auto`` (detect and log it).
+        split: ``training``/``validation``/``testing`` (aliases train/val/test); ``all`` for dada2000.
+        frame_interval: keep every n-th source frame; ``Clip.fps`` is the source fps divided by it.
+        transform: a :class:`~drive.data.transforms.Resize`/``Letterbox``, or ``"resize"``/``"letterbox"``
+            together with ``size`` = (H, W) pixels.
+        saliency_size: (H', W') of ``Clip.saliency``; defaults to the frame size.
+        options: format-specific keywords (e.g. ``data_aug``, ``saliency`` for ``dada_small``).
+    """
+    if format == "auto":
+        format = detect_format(root)
+        log.info("%s: detected the %s layout", root, format)
+    if format not in FORMATS:
+        raise ValueError(f"unknown format {format!r}; expected one of {sorted(FORMATS)} or 'auto'")
+    if isinstance(transform, str):
+        transform = make_transform(transform, size)
+    if format == "dad_features":
+        if transform is not None or frame_interval != 1:
+            raise ValueError("dad_features holds precomputed features: no transform or frame_interval")
+        return DadFeatureDataset(root, split, **options)
+    return FORMATS[format](root, split, frame_interval=frame_interval, transform=transform,
+                           saliency_size=saliency_size, **options)
+
+
+def collate_clips(clips: list[Clip]) -> dict[str, object]:
+    """``DataLoader`` collate function: stack clips of equal length and size into tensors.
+
+    Returns a dict with ``frames`` (B, T, H, W, 3) uint8, ``fixations`` (B, T, 2), ``fixation_mask`` (B, T),
+    ``saliency`` (B, T, H', W') or None, ``label`` (B,), ``toa`` (B,) with -1 for negatives, ``fps`` (B,) and
+    ``video_id`` (list). Clips of different lengths raise instead of being padded or dropped silently.
+    """
+    shapes = {c.frames.shape for c in clips}
+    if len(shapes) != 1:
+        raise ValueError(f"cannot batch clips of different shapes {sorted(shapes)}; use batch_size=None")
+    with_saliency = [c.saliency is not None for c in clips]
+    if any(with_saliency) and not all(with_saliency):
+        raise ValueError("cannot batch clips with and without saliency")
+
+    def stack(name: str) -> torch.Tensor:
+        return torch.from_numpy(np.stack([getattr(c, name) for c in clips]))
+
+    return {
+        "video_id": [c.video_id for c in clips],
+        "frames": stack("frames"),
+        "fixations": stack("fixations"),
+        "fixation_mask": stack("fixation_mask"),
+        "saliency": stack("saliency") if all(with_saliency) else None,
+        "label": torch.tensor([c.label for c in clips]),
+        "toa": torch.tensor([-1 if c.toa is None else c.toa for c in clips]),
+        "fps": torch.tensor([c.fps for c in clips]),
+    }

@@ -1,0 +1,147 @@
+"""Video files: decode the sampled frames of a video in one sequential pass, count frames, write atomically.
+
+Seeking with ``CAP_PROP_POS_FRAMES`` per frame (what the reference does) is slow on XVID/DIVX and not
+frame-accurate with every codec, so frames are decoded in order and the unwanted ones are only grabbed.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from .errors import DatasetError
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+
+#: FourCC per container suffix used by :func:`write_video` when no codec is given.
+DEFAULT_CODECS = {".avi": "XVID", ".mp4": "mp4v"}
+
+
+def _open(path: Path) -> cv2.VideoCapture:
+    if not path.is_file():
+        raise DatasetError(path, "video file not found")
+    cap = cv2.VideoCapture(str(path))
+    if not cap.isOpened():
+        raise DatasetError(path, "cannot open video (unreadable or unsupported codec)")
+    return cap
+
+
+def read_frames(path: str | Path, indices: Sequence[int], gray: bool = False) -> np.ndarray:
+    """Decode the frames at sorted 0-based ``indices`` of a video.
+
+    Returns (T, H, W, 3) uint8 RGB, or (T, H, W) uint8 when ``gray``. Raises :class:`DatasetError` naming the
+    file when it cannot be opened or ends before the last requested index.
+    """
+    path = Path(path)
+    wanted = np.asarray(indices, dtype=np.int64)
+    if len(wanted) == 0:
+        raise DatasetError(path, "no frames requested")
+    if wanted[0] < 0 or np.any(np.diff(wanted) <= 0):
+        raise DatasetError(path, f"frame indices must be increasing and >= 0, got {wanted[:5].tolist()}...")
+    cap = _open(path)
+    out: list[np.ndarray] = []
+    try:
+        position, k = 0, 0
+        while k < len(wanted):
+            if position == wanted[k]:
+                ok, frame = cap.read()
+                if not ok:
+                    break
+                code = cv2.COLOR_BGR2GRAY if gray else cv2.COLOR_BGR2RGB
+                out.append(cv2.cvtColor(frame, code))
+                k += 1
+            elif not cap.grab():
+                break
+            position += 1
+    finally:
+        cap.release()
+    if len(out) < len(wanted):
+        raise DatasetError(path, f"video has {position} frames, but frame {int(wanted[len(out)])} was asked for")
+    return np.stack(out)
+
+
+def count_frames(path: str | Path) -> int:
+    """Number of decodable frames (counted by grabbing each; container headers are not trusted)."""
+    cap = _open(Path(path))
+    n = 0
+    try:
+        while cap.grab():
+            n += 1
+    finally:
+        cap.release()
+    return n
+
+
+def video_size(path: str | Path) -> tuple[int, int]:
+    """(H, W) of a video's frames in pixels."""
+    cap = _open(Path(path))
+    try:
+        ok, frame = cap.read()
+    finally:
+        cap.release()
+    if not ok:
+        raise DatasetError(path, "video has no decodable frame")
+    return frame.shape[0], frame.shape[1]
+
+
+def video_fps(path: str | Path) -> float:
+    cap = _open(Path(path))
+    try:
+        return float(cap.get(cv2.CAP_PROP_FPS))
+    finally:
+        cap.release()
+
+
+def write_video(path: str | Path, frames: np.ndarray, fps: float, codec: str | None = None) -> None:
+    """Write (T, H, W, 3) RGB or (T, H, W) gray uint8 frames; the file appears only when complete."""
+    path = Path(path)
+    frames = np.asarray(frames)
+    if frames.dtype != np.uint8 or frames.ndim not in (3, 4) or len(frames) == 0:
+        raise ValueError(f"{path}: frames must be a non-empty (T, H, W[, 3]) uint8 array, got "
+                         f"{frames.shape} {frames.dtype}")
+    codec = codec or DEFAULT_CODECS.get(path.suffix.lower(), "MJPG")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
+    height, width = frames.shape[1:3]
+    writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*codec), float(fps), (width, height))
+    if not writer.isOpened():
+        raise OSError(f"{path}: OpenCV cannot write codec {codec!r}")
+    try:
+        for frame in frames:
+            bgr = cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR if frame.ndim == 2 else cv2.COLOR_RGB2BGR)
+            writer.write(bgr)
+    finally:
+        writer.release()
+    os.replace(tmp, path)
+
+
+def read_image(path: str | Path, gray: bool = False) -> np.ndarray:
+    """One image file as (H, W, 3) RGB or (H, W) gray uint8."""
+    flag = cv2.IMREAD_GRAYSCALE if gray else cv2.IMREAD_COLOR
+    image = cv2.imread(str(path), flag)
+    if image is None:
+        raise DatasetError(path, "image file missing or unreadable")
+    return image if gray else cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+
+
+def write_image(path: str | Path, image: np.ndarray) -> None:
+    """Write an RGB or gray uint8 image atomically (format from the suffix)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
+    bgr = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
+    if not cv2.imwrite(str(tmp), bgr):
+        raise OSError(f"{path}: cannot write image")
+    os.replace(tmp, path)
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.partial")
+    tmp.write_text(text)
+    os.replace(tmp, path)
