@@ -158,7 +158,10 @@ def validate_dad(root: Path, num_frames: int = dad.NUM_FRAMES) -> Problems:
 
 def validate_dad_features(root: Path) -> Problems:
     problems = Problems()
-    for split in dad.SPLITS:
+    splits = [s for s in dad.SPLITS if any((root / f / s).is_dir() for f in dad.FEATURE_FOLDERS)]
+    if not splits:
+        problems.add(root, f"no feature folder ({' or '.join(dad.FEATURE_FOLDERS)}/<split>)")
+    for split in splits:
         dataset = problems.attempt(dad.DadFeatureDataset, root, split)
         if dataset is None:
             continue
