@@ -197,24 +197,26 @@ class Dada2000Dataset(VideoClipDataset):
         return points, mask
 
 
-def write_dada2000(root: str | Path, videos: list[tuple[str, Clip]],
-                   splits: dict[str, list[str]] | None = None, image_format: str = "png") -> None:
-    """Write whole videos (every frame) in the per-frame layout, the annotation CSV and the split files."""
+def write_dada2000_video(root: str | Path, video_id: str, clip: Clip, image_format: str = "png") -> list[str]:
+    """Write one whole video (every frame) as image folders; return its ``annotations.csv`` row."""
+    folder = Path(root) / video_id
+    for k, frame in enumerate(clip.frames, 1):
+        write_image(folder / "images" / f"{k:04d}.{image_format}", frame)
+    if clip.saliency is not None:
+        for k, saliency_map in enumerate(unit_to_gray(clip.saliency), 1):
+            write_image(folder / "maps" / f"{k:04d}.{image_format}", saliency_map)
+    points = np.where(clip.fixation_mask[:, None], np.round(clip.fixations), 0).astype(int)
+    atomic_write_text(folder / "fixations.txt", "".join(f"{x},{y}\n" for x, y in points))
+    cat, vid = video_id.split("/")
+    accident = 0 if clip.toa is None else clip.toa + 1
+    return [cat, vid, str(clip.label), str(accident), str(clip.num_frames), f"{clip.fps:g}"]
+
+
+def write_dada2000_index(root: str | Path, rows: list[list[str]], splits: dict[str, list[str]] | None = None) -> None:
+    """Write ``annotations.csv`` from rows of :func:`write_dada2000_video` and the split JSON files."""
     root = Path(root)
-    rows = [["type", "video", LABEL_COLUMN, "accident frame", "total frames", "fps"]]
-    for video_id, clip in videos:
-        folder = root / video_id
-        for k, frame in enumerate(clip.frames, 1):
-            write_image(folder / "images" / f"{k:04d}.{image_format}", frame)
-        if clip.saliency is not None:
-            for k, saliency_map in enumerate(unit_to_gray(clip.saliency), 1):
-                write_image(folder / "maps" / f"{k:04d}.{image_format}", saliency_map)
-        points = np.where(clip.fixation_mask[:, None], np.round(clip.fixations), 0).astype(int)
-        atomic_write_text(folder / "fixations.txt", "".join(f"{x},{y}\n" for x, y in points))
-        cat, vid = video_id.split("/")
-        accident = 0 if clip.toa is None else clip.toa + 1
-        rows.append([cat, vid, str(clip.label), str(accident), str(clip.num_frames), f"{clip.fps:g}"])
-    atomic_write_text(root / ANNOTATION_FILE, "".join(",".join(r) + "\n" for r in rows))
+    header = ["type", "video", LABEL_COLUMN, "accident frame", "total frames", "fps"]
+    atomic_write_text(root / ANNOTATION_FILE, "".join(",".join(r) + "\n" for r in [header, *rows]))
     for split, ids in (splits or {}).items():
         name = SPLIT_ALIASES.get(split, split)
         entries = [[list(i.split("/")), f"{n:03d}"] for n, i in enumerate(ids, 1)]

@@ -168,25 +168,26 @@ class DadaSmallDataset(VideoClipDataset):
         return points, mask
 
 
-def write_dada_small(root: str | Path, split: str, videos: list[tuple[str, Clip]],
-                     rows: list[tuple[str, int, int, int, int]], codec: str | None = None) -> None:
-    """Write one phase: full-length source videos (as :class:`Clip`, every frame) and the list rows.
+def write_dada_small_video(root: str | Path, split: str, file_id: str, clip: Clip, codec: str | None = None) -> None:
+    """Write one full-length source video of a phase (every frame of ``clip``): RGB, maps and coordinates.
 
-    ``clip.meta["focus"]``, a (T, H, W) map in [0, 1], is written as the focus video when present.
-    ``videos`` pairs each ``acc/vid`` id with its full video; ``rows`` are (id, label, start, end, toa) lines
-    of the list file, in order. Fixation pixels are written rounded to integers, as in the real data.
+    ``clip.meta["focus"]``, a (T, H, W) map in [0, 1], is written as the focus video when present (otherwise
+    the saliency maps are). Fixation pixels are written rounded to integers, as in the real data.
     """
     phase_root = Path(root) / phase_name(split)
-    for file_id, clip in videos:
-        acc, vid = file_id.split("/")
-        write_video(phase_root / "rgb_videos" / acc / f"{vid}.avi", clip.frames, clip.fps, codec)
-        if clip.saliency is not None:
-            # The focus maps default to the saliency maps when the clip carries none of its own.
-            for name, folder in SALIENCY_FOLDERS.items():
-                maps = clip.saliency if name == "salmap" else clip.meta.get("focus", clip.saliency)
-                write_video(phase_root / folder / acc / f"{vid}.avi", unit_to_gray(maps), clip.fps, codec)
-        points = np.where(clip.fixation_mask[:, None], np.round(clip.fixations), 0).astype(int)
-        lines = "".join(f"{x},{y}\n" for x, y in points)
-        atomic_write_text(phase_root / "coordinate" / acc / f"{vid}_coordinate.txt", lines)
+    acc, vid = file_id.split("/")
+    write_video(phase_root / "rgb_videos" / acc / f"{vid}.avi", clip.frames, clip.fps, codec)
+    if clip.saliency is not None:
+        for name, folder in SALIENCY_FOLDERS.items():
+            maps = clip.saliency if name == "salmap" else clip.meta.get("focus", clip.saliency)
+            write_video(phase_root / folder / acc / f"{vid}.avi", unit_to_gray(maps), clip.fps, codec)
+    points = np.where(clip.fixation_mask[:, None], np.round(clip.fixations), 0).astype(int)
+    lines = "".join(f"{x},{y}\n" for x, y in points)
+    atomic_write_text(phase_root / "coordinate" / acc / f"{vid}_coordinate.txt", lines)
+
+
+def write_dada_small_list(root: str | Path, split: str, rows: list[tuple[str, int, int, int, int]]) -> None:
+    """Write a phase's list file from (id, label, start, end, toa) rows, in order."""
+    phase_root = Path(root) / phase_name(split)
     text = "".join(f"{fid} {label} {start} {end} {toa}\n" for fid, label, start, end, toa in rows)
     atomic_write_text(phase_root / f"{phase_root.name}.txt", text)

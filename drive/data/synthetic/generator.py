@@ -20,8 +20,8 @@ from ..dad import FPS as DAD_FPS
 from ..dad import NUM_FRAMES as DAD_FRAMES
 from ..dad import TOA as DAD_TOA
 from ..dad import write_dad_video
-from ..dada2000 import write_dada2000
-from ..dada_small import write_dada_small
+from ..dada2000 import write_dada2000_index, write_dada2000_video
+from ..dada_small import write_dada_small_list, write_dada_small_video
 from ..video import atomic_write_text
 from .attention import attention
 from .config import SceneConfig, SynthConfig
@@ -65,8 +65,8 @@ def _toa_for(rng: np.random.Generator, cfg: SceneConfig, num_frames: int) -> int
     return int(np.clip(round(rng.uniform(low, high) * num_frames), 1, num_frames - 1))
 
 
-def _dada_job(args) -> tuple[str, Clip, list]:
-    cfg, split, label, index = args
+def dada_video(cfg: SynthConfig, split: str, label: int, index: int) -> tuple[str, Clip, list]:
+    """Video ``index`` of the DADA-style layouts: (split, full-length clip with its ``acc/vid`` id, list rows)."""
     out = cfg.dada_small
     rng = derive_rng(cfg.seed, "dada_small", split, label, index)
     frames = out.clip_frames + out.aug_crops * out.aug_shift
@@ -84,28 +84,49 @@ def _dada_job(args) -> tuple[str, Clip, list]:
     return split, clip, rows
 
 
-def _dad_job(args) -> tuple[str, str, Clip]:
-    cfg, split, label, index = args
+def dad_clip(cfg: SynthConfig, split: str, label: int, index: int) -> tuple[str, str, Clip]:
+    """Clip ``index`` of the DAD layout: (split, file stem, 100-frame clip at 20 fps)."""
     rng = derive_rng(cfg.seed, "dad", split, label, index)
     clip = generate_clip(cfg.scene, rng, DAD_FRAMES, DAD_FPS, label, DAD_TOA if label else None)
     return split, f"{index + 1:06d}", clip
 
 
-def _jobs(cfg: SynthConfig, splits: dict) -> list:
+def _write_dada(cfg: SynthConfig, out: Path, split: str, label: int, index: int) -> dict:
+    """Draw one DADA-style video and write it in every DADA layout asked for; return only its bookkeeping."""
+    split, clip, rows = dada_video(cfg, split, label, index)
+    record = {"split": split, "video_id": clip.video_id, "label": label, "frames": clip.num_frames, "rows": rows}
+    if "dada_small" in cfg.formats:
+        write_dada_small_video(out / "dada_small", split, clip.video_id, clip, cfg.codec)
+        acc, vid = clip.video_id.split("/")
+        atomic_write_text(out / "dada_small" / split / "risk" / acc / f"{vid}_risk.txt", _risk_text(clip.risk))
+    if "dada2000" in cfg.formats:
+        record["annotation"] = write_dada2000_video(out / "dada2000", clip.video_id, clip)
+        atomic_write_text(out / "dada2000" / clip.video_id / "risk.txt", _risk_text(clip.risk))
+    return record
+
+
+def _write_dad(cfg: SynthConfig, out: Path, split: str, label: int, index: int) -> dict:
+    split, name, clip = dad_clip(cfg, split, label, index)
+    path = write_dad_video(out / "dad", split, name, clip)
+    atomic_write_text(out / "dad" / "risk" / split / path.parent.name / f"{name}.txt", _risk_text(clip.risk))
+    return {"split": split, "label": label, "frames": clip.num_frames, "rows": None}
+
+
+def _jobs(cfg: SynthConfig, out: Path, splits: dict) -> list:
     jobs, index = [], 0
     for split, counts in splits.items():
         for label, count in ((1, counts.positives), (0, counts.negatives)):
             for _ in range(count):
-                jobs.append((cfg, split, label, index))
+                jobs.append((cfg, out, split, label, index))
                 index += 1
     return jobs
 
 
-def _map(fn, jobs: list, workers: int):
+def _map(fn, jobs: list, workers: int) -> list:
     if workers <= 1:
-        return [fn(job) for job in jobs]
+        return [fn(*job) for job in jobs]
     with ProcessPoolExecutor(workers) as pool:
-        return list(pool.map(fn, jobs, chunksize=max(1, len(jobs) // (4 * workers))))
+        return list(pool.map(fn, *zip(*jobs, strict=True), chunksize=max(1, len(jobs) // (8 * workers))))
 
 
 def generate_dataset(cfg: SynthConfig, out: str | Path, workers: int = 1) -> dict:
@@ -113,7 +134,8 @@ def generate_dataset(cfg: SynthConfig, out: str | Path, workers: int = 1) -> dic
 
     ``dada_small`` and ``dada2000`` hold the same clips (the second as image folders); ``dad`` holds its own
     100-frame, 20 fps clips. Each layout also gets the ground-truth risk per video frame (``risk/`` files, a
-    synthetic extra the readers load into ``Clip.risk``).
+    synthetic extra the readers load into ``Clip.risk``). Clips are written as they are drawn, so memory does
+    not grow with the number of clips; the list and index files are written last.
     """
     unknown = set(cfg.formats) - set(LAYOUTS)
     if unknown:
@@ -121,47 +143,34 @@ def generate_dataset(cfg: SynthConfig, out: str | Path, workers: int = 1) -> dic
     out = Path(out)
     summary: dict = {"name": cfg.name, "seed": cfg.seed, "size": list(cfg.scene.size), "layouts": {}}
     started = time.perf_counter()
-    if {"dada_small", "dada2000"} & set(cfg.formats):
-        results = _map(_dada_job, _jobs(cfg, cfg.dada_small.splits), workers)
-        by_split: dict[str, list] = {split: [] for split in cfg.dada_small.splits}
-        for split, clip, rows in results:
-            by_split[split].append((clip, rows))
+    dada_layouts = [f for f in ("dada_small", "dada2000") if f in cfg.formats]
+    if dada_layouts:
+        records = _map(_write_dada, _jobs(cfg, out, cfg.dada_small.splits), workers)
+        by_split = {split: [r for r in records if r["split"] == split] for split in cfg.dada_small.splits}
         if "dada_small" in cfg.formats:
-            root = out / "dada_small"
             for split, items in by_split.items():
-                write_dada_small(root, split, [(c.video_id, c) for c, _ in items],
-                                 [row for _, rows in items for row in rows], cfg.codec)
-                for clip, _ in items:
-                    acc, vid = clip.video_id.split("/")
-                    atomic_write_text(root / split / "risk" / acc / f"{vid}_risk.txt", _risk_text(clip.risk))
-            summary["layouts"]["dada_small"] = _split_summary(by_split)
+                write_dada_small_list(out / "dada_small", split, [row for r in items for row in r["rows"]])
         if "dada2000" in cfg.formats:
-            root = out / "dada2000"
-            everything = [(c.video_id, c) for items in by_split.values() for c, _ in items]
-            write_dada2000(root, everything, {s: [c.video_id for c, _ in items] for s, items in by_split.items()})
-            for video_id, clip in everything:
-                atomic_write_text(root / video_id / "risk.txt", _risk_text(clip.risk))
-            summary["layouts"]["dada2000"] = _split_summary(by_split)
+            write_dada2000_index(out / "dada2000", [r["annotation"] for r in records],
+                                 {split: [r["video_id"] for r in items] for split, items in by_split.items()})
+        for layout in dada_layouts:
+            summary["layouts"][layout] = _split_summary(by_split)
     if "dad" in cfg.formats:
-        root = out / "dad"
-        by_split = {split: [] for split in cfg.dad.splits}
-        for split, name, clip in _map(_dad_job, _jobs(cfg, cfg.dad.splits), workers):
-            path = write_dad_video(root, split, name, clip, None)
-            atomic_write_text(root / "risk" / split / path.parent.name / f"{name}.txt", _risk_text(clip.risk))
-            by_split[split].append((clip, None))
-        summary["layouts"]["dad"] = _split_summary(by_split)
+        records = _map(_write_dad, _jobs(cfg, out, cfg.dad.splits), workers)
+        summary["layouts"]["dad"] = _split_summary(
+            {split: [r for r in records if r["split"] == split] for split in cfg.dad.splits})
     summary["seconds"] = round(time.perf_counter() - started, 2)
     atomic_write_text(out / "synth.json", json.dumps({"config": _plain(cfg), "summary": summary}, indent=2))
     return summary
 
 
-def _split_summary(by_split: dict[str, list]) -> dict:
+def _split_summary(by_split: dict[str, list[dict]]) -> dict:
     return {
         split: {
-            "positives": sum(c.label for c, _ in items),
-            "negatives": sum(1 - c.label for c, _ in items),
-            "frames": int(sum(c.num_frames for c, _ in items)),
-            "list_rows": sum(len(rows) for _, rows in items) if items and items[0][1] is not None else None,
+            "positives": sum(r["label"] for r in items),
+            "negatives": sum(1 - r["label"] for r in items),
+            "frames": int(sum(r["frames"] for r in items)),
+            "list_rows": None if not items or items[0]["rows"] is None else sum(len(r["rows"]) for r in items),
         }
         for split, items in by_split.items()
     }
