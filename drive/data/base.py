@@ -114,11 +114,18 @@ class VideoClipDataset(Dataset, ABC):
             raise IndexError(f"clip index {index} out of range for {len(self)} clips")
         record = self.records[index]
         indices = record.sampled_indices(self.frame_interval)
-        frames, source_fps = self.read_frames(record, indices)
-        source_size = frames.shape[1:3]
-        saliency = self.read_saliency(record, indices, source_size)
-        fixations, mask = self.read_fixations(record, indices, source_size)
-        risk = self.read_risk(record, indices)
+        try:
+            frames, source_fps = self.read_frames(record, indices)
+            source_size = frames.shape[1:3]
+            saliency = self.read_saliency(record, indices, source_size)
+            fixations, mask = self.read_fixations(record, indices, source_size)
+            risk = self.read_risk(record, indices)
+        except DatasetError as err:
+            if record.source.split(":")[0] == err.path:
+                raise
+            # Name the entry that asked for the file too: the fix may belong in either place.
+            raise DatasetError(err.path, f"{err.message} (clip {record.video_id} of {record.source})",
+                               err.line) from None
         if self.transform is not None:
             frames = self.transform.frames(frames)
             if saliency is not None:

@@ -121,11 +121,13 @@ class DadFeatureDataset:
     def _load(path: Path, key: str) -> np.ndarray:
         try:
             with np.load(path, allow_pickle=False) as archive:
-                if key not in archive:
-                    raise DatasetError(path, f"missing array {key!r} (has {sorted(archive.files)})")
-                return archive[key]
+                names = sorted(archive.files)
+                value = archive[key] if key in names else None
         except (OSError, ValueError) as err:
             raise DatasetError(path, f"unreadable feature file: {err}") from None
+        if value is None:
+            raise DatasetError(path, f"missing array {key!r} (has {names})")
+        return value
 
     @staticmethod
     def _label(path: Path, one_hot: np.ndarray) -> int:
@@ -142,10 +144,19 @@ class DadFeatureDataset:
             missing = {"data", "labels"} - set(archive.files)
             if missing:
                 raise DatasetError(path, f"missing arrays {sorted(missing)}")
-            pick = (lambda a: a) if row is None else (lambda a: a[row])
-            features = pick(archive["data"]).astype(np.float32)
-            det = pick(archive["det"]).astype(np.float32) if "det" in archive.files else None
-            ident = pick(archive["ID"]) if "ID" in archive.files else None
+            labels = archive["labels"]
+
+            def pick(key: str) -> np.ndarray:
+                value = archive[key]
+                if row is None:
+                    return value
+                if len(value) != len(labels):
+                    raise DatasetError(path, f"{key} holds {len(value)} clips but labels {len(labels)}")
+                return value[row]
+
+            features = pick("data").astype(np.float32)
+            det = pick("det").astype(np.float32) if "det" in archive.files else None
+            ident = pick("ID") if "ID" in archive.files else None
         if features.ndim != 3:
             raise DatasetError(path, f"data must be (T, N, D) per clip, got {features.shape}")
         if label and not self.toa < len(features):

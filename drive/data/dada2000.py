@@ -54,15 +54,24 @@ def annotation_rows(path: Path) -> tuple[dict[str, int], list[tuple[int, list[st
     """Column index by lower-case name, and the non-blank data rows with their 1-based line numbers."""
     if not path.is_file():
         raise DatasetError(path, "annotation file not found")
-    with path.open(newline="") as handle:
-        rows = list(csv.reader(handle))
+    rows: list[tuple[int, list[str]]] = []  # (file line where the record starts, cells)
+    try:
+        # utf-8-sig: spreadsheet programs often start a "CSV UTF-8" export with a byte-order mark.
+        with path.open(newline="", encoding="utf-8-sig") as handle:
+            reader = csv.reader(handle)
+            start = 1
+            for row in reader:
+                rows.append((start, row))
+                start = reader.line_num + 1  # a quoted cell may span several lines
+    except (UnicodeDecodeError, csv.Error) as err:
+        raise DatasetError(path, f"cannot read as UTF-8 CSV: {err}") from None
     if not rows:
         raise DatasetError(path, "empty annotation file")
-    header = [h.strip().lower() for h in rows[0]]
+    header = [h.strip().lower() for h in rows[0][1]]
     for column in ("type", "video", "accident frame"):
         if column not in header:
             raise DatasetError(path, f"header lacks the column {column!r} (has {header})", 1)
-    data = [(line, row) for line, row in enumerate(rows[1:], 2) if any(cell.strip() for cell in row)]
+    data = [(line, row) for line, row in rows[1:] if any(cell.strip() for cell in row)]
     return {name: i for i, name in enumerate(header)}, data
 
 

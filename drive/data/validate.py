@@ -73,7 +73,7 @@ def validate_dada_small(root: Path) -> Problems:
         list_path = phase_root / f"{phase}.txt"
         lines = problems.attempt(read_lines, list_path) or []
         seen_rows: dict[tuple, int] = {}
-        need: dict[str, tuple[int, int]] = {}  # id -> (frames needed, first line)
+        need: dict[str, tuple[int, int]] = {}  # id -> (frames needed, the line needing them)
         for number, text in enumerate(lines, 1):
             if not text.strip():
                 continue
@@ -84,8 +84,9 @@ def validate_dada_small(root: Path) -> Problems:
             if key in seen_rows:
                 problems.add(list_path, f"duplicate entry {entry.file_id} (same as line {seen_rows[key]})", number)
             seen_rows.setdefault(key, number)
-            frames, first = need.get(entry.file_id, (0, number))
-            need[entry.file_id] = (max(frames, entry.end + 1), first)
+            frames, _ = need.get(entry.file_id, (0, number))
+            if entry.end + 1 > frames:  # remember the line that needs the most frames
+                need[entry.file_id] = (entry.end + 1, number)
         for file_id, (frames, line) in need.items():
             where = f"{list_path.name}:{line}"
             rgb = phase_root / "rgb_videos" / f"{file_id}.avi"

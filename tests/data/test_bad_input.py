@@ -2,7 +2,6 @@
 the 1-based line where there is one) and its own ``path:line: message`` line from the validator.
 
 Each case builds a clean hand-made fixture (``builders.py``) under ``tmp_path`` and breaks exactly one thing.
-Cases whose correct behaviour the package does not have yet are ``xfail(strict=True)`` with the reason.
 """
 
 from __future__ import annotations
@@ -287,9 +286,6 @@ def test_dada_small_unreadable_list_file(tmp_path):
     check_both(root, "dada_small", message, message)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="validate_dada_small names the FIRST list line of an id (line 1, needing 6 frames), "
-                          "not the line whose end needs the frames the video lacks (line 2)")
 def test_dada_small_short_video_names_the_line_that_needs_the_frames(tmp_path):
     root, base = small(tmp_path, videos={"1/001": 8}, rows=["1/001 1 0 5 3", "1/001 1 2 11 8"])
     rgb = base / "rgb_videos" / "1" / "001.avi"
@@ -407,9 +403,6 @@ def test_dada2000_header_without_column(tmp_path):
     check_both(root, "dada2000", message, message)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="dada2000.annotation_rows numbers CSV records, not file lines: after a quoted cell "
-                          "spanning two lines every later row is reported one line too early")
 def test_dada2000_line_numbers_after_multiline_cell(tmp_path):
     root = dada2000(tmp_path)
     csv_path = root / "annotations.csv"
@@ -418,14 +411,20 @@ def test_dada2000_line_numbers_after_multiline_cell(tmp_path):
     check_both(root, "dada2000", message, message)
 
 
-@pytest.mark.xfail(strict=True, raises=UnicodeDecodeError,
-                   reason="dada2000.annotation_rows decodes the CSV without catching UnicodeDecodeError, so a "
-                          "non-UTF-8 annotations.csv crashes the reader and validate() instead of a DatasetError")
 def test_dada2000_annotations_not_utf8(tmp_path):
     root = dada2000(tmp_path)
     csv_path = root / "annotations.csv"
     csv_path.write_bytes((CSV_HEADER + "1,1,1,4\n3,14,0,0 caf\xe9\n").encode("latin-1"))
     check_both(root, "dada2000", at(csv_path) + "cannot read", at(csv_path) + "cannot read")
+
+
+def test_dada2000_annotations_with_a_byte_order_mark_are_read(tmp_path):
+    """Not bad input: spreadsheet "CSV UTF-8" exports start with a BOM, which must not hide the first column."""
+    root = dada2000(tmp_path)
+    csv_path = root / "annotations.csv"
+    csv_path.write_bytes(b"\xef\xbb\xbf" + csv_path.read_bytes())
+    assert validate(root, "dada2000") == []
+    assert [c.toa for c in open_dataset(root, "dada2000", "all")] == [3, None]
 
 
 # ------------------------------------------------------------------------------------------------ dad videos
@@ -512,10 +511,6 @@ def test_dad_features_garbage_file(tmp_path):
     check_both(root, "dad_features", at(path) + "unreadable feature file: ", at(path) + "unreadable feature file: ")
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="DadFeatureDataset._load raises its own DatasetError inside try/except ValueError "
-                          "(DatasetError is a ValueError), so it is re-wrapped as 'unreadable feature file: <path>: "
-                          "missing array ...', naming the path twice and calling a readable file unreadable")
 def test_dad_features_missing_labels(tmp_path):
     root, path = features(tmp_path, data=clip_data())
     expected = f"{path}: missing array 'labels' (has ['data'])"
@@ -525,9 +520,6 @@ def test_dad_features_missing_labels(tmp_path):
     assert validate(root, "dad_features") == [expected]
 
 
-@pytest.mark.xfail(strict=True, raises=IndexError,
-                   reason="DadFeatureDataset.__getitem__ indexes data[row] without checking that data has as many "
-                          "clips as labels: numpy IndexError from the reader, and validate() crashes with it")
 def test_dad_features_fewer_data_rows_than_labels(tmp_path):
     root, path = features(tmp_path, data=clip_data(1), labels=np.array([[0, 1], [1, 0]]))
     message = at(path) + r".*data.*1.*labels.*2"
