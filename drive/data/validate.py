@@ -153,7 +153,9 @@ def validate_dad(root: Path, num_frames: int = dad.NUM_FRAMES) -> Problems:
             if path.stem in labels_by_name:
                 problems.add(path, f"duplicate clip name (also {labels_by_name[path.stem]})")
             labels_by_name.setdefault(path.stem, path)
-            _video_checks(problems, path, num_frames, "a DAD clip")
+            checked = _video_checks(problems, path, num_frames, "a DAD clip")
+            if checked and checked[0] > num_frames:
+                problems.add(path, f"has {checked[0]} frames; DAD clips have {num_frames}")
     return problems
 
 

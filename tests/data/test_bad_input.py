@@ -210,39 +210,26 @@ def coordinates_short(base: Path):
             at(path) + "has 11 lines, shorter than the video's 12 frames")
 
 
-def coordinates_semicolon(base: Path):
-    path = base / "coordinate" / "1" / "001_coordinate.txt"
-    rewrite_line(path, 6, "12;7")
-    message = at(path, 6) + r"expected 'x,y', got '12;7'"
-    return message, message
+def bad_coordinate_line(name: str, line: int, text: str, complaint: str) -> Callable[[Path], tuple[str, str]]:
+    """A case that rewrites one line of a coordinate file; reader and validator give the same message."""
+
+    def breaker(base: Path):
+        path = base / "coordinate" / "1" / "001_coordinate.txt"
+        rewrite_line(path, line, text)
+        message = at(path, line) + complaint
+        return message, message
+
+    breaker.__name__ = name
+    return breaker
 
 
-def coordinates_words(base: Path):
-    path = base / "coordinate" / "1" / "001_coordinate.txt"
-    rewrite_line(path, 6, "a,b")
-    message = at(path, 6) + r"expected two numbers 'x,y', got 'a,b'"
-    return message, message
-
-
-def coordinates_three_numbers(base: Path):
-    path = base / "coordinate" / "1" / "001_coordinate.txt"
-    rewrite_line(path, 12, "1,2,3")
-    message = at(path, 12) + r"expected 'x,y', got '1,2,3'"
-    return message, message
-
-
-def coordinates_negative(base: Path):
-    path = base / "coordinate" / "1" / "001_coordinate.txt"
-    rewrite_line(path, 1, "-3,4")
-    message = at(path, 1) + r"coordinates must be finite and >= 0, got '-3,4'"
-    return message, message
-
-
-def coordinates_nan(base: Path):
-    path = base / "coordinate" / "1" / "001_coordinate.txt"
-    rewrite_line(path, 2, "nan,4")
-    message = at(path, 2) + r"coordinates must be finite and >= 0, got 'nan,4'"
-    return message, message
+MALFORMED_COORDINATES = [
+    bad_coordinate_line("coordinates_semicolon", 6, "12;7", r"expected 'x,y', got '12;7'"),
+    bad_coordinate_line("coordinates_words", 6, "a,b", r"expected two numbers 'x,y', got 'a,b'"),
+    bad_coordinate_line("coordinates_three_numbers", 12, "1,2,3", r"expected 'x,y', got '1,2,3'"),
+    bad_coordinate_line("coordinates_negative", 1, "-3,4", r"coordinates must be finite and >= 0, got '-3,4'"),
+    bad_coordinate_line("coordinates_nan", 2, "nan,4", r"coordinates must be finite and >= 0, got 'nan,4'"),
+]
 
 
 def coordinates_outside_frame(base: Path):
@@ -267,8 +254,7 @@ def coordinates_not_text(base: Path):
 DADA_SMALL_FILE_CASES: list[Callable[[Path], tuple[str, str]]] = [
     missing_rgb, garbage_rgb, empty_rgb, short_rgb,
     missing_salmap, garbage_salmap, salmap_other_size, salmap_shorter,
-    coordinates_short, coordinates_semicolon, coordinates_words, coordinates_three_numbers,
-    coordinates_negative, coordinates_nan, coordinates_outside_frame, coordinates_missing, coordinates_not_text,
+    coordinates_short, *MALFORMED_COORDINATES, coordinates_outside_frame, coordinates_missing, coordinates_not_text,
 ]
 
 
