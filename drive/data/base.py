@@ -187,6 +187,13 @@ class VideoClipDataset(Dataset, ABC):
         return values
 
 
+def read_point_file(path: Path, rows: np.ndarray, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Fixations at 0-based ``rows`` of a coordinate file (line k+1 = frame k), checked against the frame size."""
+    points, mask = parse_point_lines(path, read_lines(path), rows)
+    check_points_inside(path, points, mask, size, rows)
+    return points, mask
+
+
 def check_points_inside(path: Path | str, points: np.ndarray, mask: np.ndarray, size: tuple[int, int],
                         rows: np.ndarray) -> None:
     """Fixations must lie on the frame (x <= W, y <= H); the first offender is reported with its line."""

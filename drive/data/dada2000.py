@@ -27,10 +27,8 @@ import numpy as np
 from .base import (
     ClipRecord,
     VideoClipDataset,
-    check_points_inside,
     gray_to_unit,
-    parse_point_lines,
-    read_lines,
+    read_point_file,
     safe_join,
     unit_to_gray,
 )
@@ -201,9 +199,7 @@ class Dada2000Dataset(VideoClipDataset):
         path = self.root / record.video_id / "fixations.txt"
         if not (self.use_fixations and path.is_file()):
             return super().read_fixations(record, indices, size)
-        points, mask = parse_point_lines(path, read_lines(path), indices)
-        check_points_inside(path, points, mask, size, indices)
-        return points, mask
+        return read_point_file(path, indices, size)
 
 
 def write_dada2000_video(root: str | Path, video_id: str, clip: Clip, image_format: str = "png") -> list[str]:

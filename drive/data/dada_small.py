@@ -23,16 +23,15 @@ import numpy as np
 from .base import (
     ClipRecord,
     VideoClipDataset,
-    check_points_inside,
     gray_to_unit,
-    parse_point_lines,
     read_lines,
+    read_point_file,
     safe_join,
     unit_to_gray,
 )
 from .clip import Clip
 from .errors import DatasetError
-from .video import atomic_write_text, read_frames, video_fps, write_video
+from .video import atomic_write_text, read_frames, read_video, write_video
 
 PHASES = ("training", "validation", "testing")
 SPLIT_ALIASES = {"train": "training", "val": "validation", "valid": "validation", "test": "testing"}
@@ -145,9 +144,8 @@ class DadaSmallDataset(VideoClipDataset):
         return self.phase_root / "risk" / acc / f"{vid}_risk.txt"
 
     def read_frames(self, record, indices):
-        path = self.video_path(record.video_id)
-        frames = read_frames(path, indices)
-        return frames, video_fps(path) or DEFAULT_FPS
+        frames, fps = read_video(self.video_path(record.video_id), indices)
+        return frames, fps or DEFAULT_FPS
 
     def read_saliency(self, record, indices, size):
         if self.saliency_folder is None:
@@ -162,10 +160,7 @@ class DadaSmallDataset(VideoClipDataset):
     def read_fixations(self, record, indices, size):
         if not self.use_fixations:
             return super().read_fixations(record, indices, size)
-        path = self.coordinate_path(record.video_id)
-        points, mask = parse_point_lines(path, read_lines(path), indices)
-        check_points_inside(path, points, mask, size, indices)
-        return points, mask
+        return read_point_file(self.coordinate_path(record.video_id), indices, size)
 
 
 def write_dada_small_video(root: str | Path, split: str, file_id: str, clip: Clip, codec: str | None = None) -> None:

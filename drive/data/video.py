@@ -36,6 +36,11 @@ def read_frames(path: str | Path, indices: Sequence[int], gray: bool = False) ->
     Returns (T, H, W, 3) uint8 RGB, or (T, H, W) uint8 when ``gray``. Raises :class:`DatasetError` naming the
     file when it cannot be opened or ends before the last requested index.
     """
+    return read_video(path, indices, gray)[0]
+
+
+def read_video(path: str | Path, indices: Sequence[int], gray: bool = False) -> tuple[np.ndarray, float]:
+    """:func:`read_frames` and the frame rate the container declares (0.0 when it declares none)."""
     path = Path(path)
     wanted = np.asarray(indices, dtype=np.int64)
     if len(wanted) == 0:
@@ -43,6 +48,7 @@ def read_frames(path: str | Path, indices: Sequence[int], gray: bool = False) ->
     if wanted[0] < 0 or np.any(np.diff(wanted) <= 0):
         raise DatasetError(path, f"frame indices must be increasing and >= 0, got {wanted[:5].tolist()}...")
     cap = _open(path)
+    fps = float(cap.get(cv2.CAP_PROP_FPS))
     out: list[np.ndarray] = []
     try:
         position, k = 0, 0
@@ -61,7 +67,7 @@ def read_frames(path: str | Path, indices: Sequence[int], gray: bool = False) ->
         cap.release()
     if len(out) < len(wanted):
         raise DatasetError(path, f"video has {position} frames, but frame {int(wanted[len(out)])} was asked for")
-    return np.stack(out)
+    return np.stack(out), fps
 
 
 def count_frames(path: str | Path) -> int:
@@ -86,14 +92,6 @@ def video_size(path: str | Path) -> tuple[int, int]:
     if not ok:
         raise DatasetError(path, "video has no decodable frame")
     return frame.shape[0], frame.shape[1]
-
-
-def video_fps(path: str | Path) -> float:
-    cap = _open(Path(path))
-    try:
-        return float(cap.get(cv2.CAP_PROP_FPS))
-    finally:
-        cap.release()
 
 
 def write_video(path: str | Path, frames: np.ndarray, fps: float, codec: str | None = None) -> None:

@@ -149,24 +149,31 @@ def test_dada_small_identical_row_repeated(tmp_path):
 # (reader regex, validator regex).
 
 
-def missing_rgb(base: Path):
-    path = base / "rgb_videos" / "1" / "001.avi"
-    path.unlink()
-    return at(path) + "video file not found", at(path) + "video file not found"
+UNOPENABLE = r"cannot open video \(unreadable or unsupported codec\)"
 
 
-def garbage_rgb(base: Path):
-    path = base / "rgb_videos" / "1" / "001.avi"
-    path.write_bytes(b"\x00garbage, not a video\xff" * 64)
-    message = r"cannot open video \(unreadable or unsupported codec\)"
-    return at(path) + message, at(path) + message
+def broken_video(name: str, folder: str, content: bytes | None) -> Callable[[Path], tuple[str, str]]:
+    """A case that deletes clip 0's video in ``folder`` (``content`` None) or overwrites it with ``content``."""
+
+    def breaker(base: Path):
+        path = base / folder / "1" / "001.avi"
+        if content is None:
+            path.unlink()
+            return at(path) + "video file not found", at(path) + "video file not found"
+        path.write_bytes(content)
+        return at(path) + UNOPENABLE, at(path) + UNOPENABLE
+
+    breaker.__name__ = name
+    return breaker
 
 
-def empty_rgb(base: Path):
-    path = base / "rgb_videos" / "1" / "001.avi"
-    path.write_bytes(b"")
-    message = r"cannot open video \(unreadable or unsupported codec\)"
-    return at(path) + message, at(path) + message
+BROKEN_VIDEOS = [
+    broken_video("missing_rgb", "rgb_videos", None),
+    broken_video("garbage_rgb", "rgb_videos", b"\x00garbage, not a video\xff" * 64),
+    broken_video("empty_rgb", "rgb_videos", b""),
+    broken_video("missing_salmap", "salmap_videos", None),
+    broken_video("garbage_salmap", "salmap_videos", b"RIFF....AVI garbage" * 32),
+]
 
 
 def short_rgb(base: Path):
@@ -174,19 +181,6 @@ def short_rgb(base: Path):
     write_avi(path, make_frames(8))
     return (at(path) + "video has 8 frames, but frame 8 was asked for",
             at(path) + r"has 8 frames, fewer than the 12 that training\.txt:1 needs")
-
-
-def missing_salmap(base: Path):
-    path = base / "salmap_videos" / "1" / "001.avi"
-    path.unlink()
-    return at(path) + "video file not found", at(path) + "video file not found"
-
-
-def garbage_salmap(base: Path):
-    path = base / "salmap_videos" / "1" / "001.avi"
-    path.write_bytes(b"RIFF....AVI garbage" * 32)
-    message = r"cannot open video \(unreadable or unsupported codec\)"
-    return at(path) + message, at(path) + message
 
 
 def salmap_other_size(base: Path):
@@ -252,8 +246,7 @@ def coordinates_not_text(base: Path):
 
 
 DADA_SMALL_FILE_CASES: list[Callable[[Path], tuple[str, str]]] = [
-    missing_rgb, garbage_rgb, empty_rgb, short_rgb,
-    missing_salmap, garbage_salmap, salmap_other_size, salmap_shorter,
+    *BROKEN_VIDEOS, short_rgb, salmap_other_size, salmap_shorter,
     coordinates_short, *MALFORMED_COORDINATES, coordinates_outside_frame, coordinates_missing, coordinates_not_text,
 ]
 
