@@ -21,7 +21,7 @@ def summarize(dataset) -> dict:
         "frames_per_clip": [int(lengths.min()), int(lengths.max())],
         "frame_size": list(clips[0].size),
         "fps": sorted({round(c.fps, 3) for c in clips}),
-        "fixation_coverage": float(np.mean(np.concatenate([c.fixation_mask for c in clips]))),
+        "fixation_coverage": round(float(np.mean(np.concatenate([c.fixation_mask for c in clips]))), 3),
         "with_saliency": sum(c.saliency is not None for c in clips),
     }
     if positives:

@@ -1,0 +1,21 @@
+"""The command-line entry points, end to end on the tiny preset."""
+
+import json
+
+from drive.cli.data import main as data_main
+from drive.cli.demo import main as demo_main
+
+
+def test_demo_generates_validates_and_summarises(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert demo_main(["--preset", "tiny", "--out", str(out), "--workers", "1"]) == 0
+    text = capsys.readouterr().out
+    assert text.count("check:      clean") == 3  # dada_small, dada2000, dad
+    assert "dada_small/training (as read, every 5 frames)" in text
+    meta = json.loads((out / "synth.json").read_text())
+    assert meta["summary"]["layouts"]["dad"]["training"] == {"positives": 2, "negatives": 2, "frames": 400,
+                                                            "list_rows": None}
+    assert data_main(["summary", str(out / "dad"), "--split", "testing"]) == 0
+    summary = capsys.readouterr().out
+    assert "clips              2" in summary and "toa_seconds        [4.5, 4.5, 4.5]" in summary
+    assert data_main(["validate", str(out / "dada2000")]) == 0
