@@ -12,7 +12,7 @@ from torch.utils.data import Dataset
 
 from .clip import Clip
 from .errors import DatasetError
-from .transforms import Resize, Transform
+from .transforms import Letterbox, LetterboxGeometry, Resize, Transform
 
 
 @dataclass(frozen=True)
@@ -126,6 +126,12 @@ class VideoClipDataset(Dataset, ABC):
             # Name the entry that asked for the file too: the fix may belong in either place.
             raise DatasetError(err.path, f"{err.message} (clip {record.video_id} of {record.source})",
                                err.line) from None
+        content_box = (0, 0, *source_size)  # (top, left, rows, cols) of the picture inside the frame
+        if isinstance(self.transform, Letterbox):
+            geometry = LetterboxGeometry.of(source_size, self.transform.size)
+            content_box = (*geometry.offset, *geometry.content_size)
+        elif self.transform is not None:
+            content_box = (0, 0, *self.transform.size)
         if self.transform is not None:
             frames = self.transform.frames(frames)
             if saliency is not None:
@@ -146,7 +152,8 @@ class VideoClipDataset(Dataset, ABC):
             frame_indices=indices,
             source_fps=source_fps,
             risk=risk,
-            meta={"source": record.source, "start": record.start, "end": record.end, **record.meta},
+            meta={"source": record.source, "start": record.start, "end": record.end, "content_box": content_box,
+                  **record.meta},
         )
 
     # Subclasses implement these three for one record.

@@ -30,7 +30,9 @@ class Clip:
         source_fps: frame rate of the source video.
         risk: (T,) float32 ground-truth time to collision in seconds (inf when no road user is on a collision
             course), known only for synthetic clips; None otherwise.
-        meta: free-form extras (source paths, list-file line, accident category, ...).
+        meta: extras. Readers set ``source`` (list file and line), ``start``/``end`` (source frames) and
+            ``content_box`` = (top, left, rows, cols), the pixels of ``frames`` that show the picture (all of it,
+            except for the padding of a letterbox); plus format-specific keys such as ``accident_category``.
     """
 
     video_id: str

@@ -1,0 +1,41 @@
+"""``drive-train-saliency``: pretrain a saliency network (Hydra app, ``configs/saliency.yaml``)."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+from torch.utils.tensorboard import SummaryWriter
+
+from ..training.saliency import SaliencyTrainConfig, train_saliency
+
+CONFIGS = str(Path(__file__).resolve().parents[2] / "configs")
+
+
+def to_config(cfg: DictConfig) -> SaliencyTrainConfig:
+    """The composed config as the typed schema; an unknown key anywhere is an error naming it."""
+    return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(SaliencyTrainConfig), cfg))
+
+
+@hydra.main(version_base="1.3", config_path=CONFIGS, config_name="saliency")
+def run(cfg: DictConfig) -> float:
+    logging.getLogger("drive").setLevel(logging.INFO)
+    config = to_config(cfg)
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    with SummaryWriter(run_dir / "tb") as writer:
+        summary = train_saliency(config, run_dir, writer)
+    best = summary["best"]
+    print(f"best epoch {best['epoch']}: val CC {best['val']['cc']:.3f}, SIM {best['val']['sim']:.3f}, "
+          f"KLD {best['val']['kld']:.3f}; checkpoint {summary['best_checkpoint']}; metrics {run_dir / 'metrics.json'}")
+    return float(best["val"]["cc"])
+
+
+def main() -> None:
+    run()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,204 @@
+"""The batched DashCam environment: B clips stepped at once on one device, one network pass per step.
+
+Each slot plays one clip: step t shows frame t, the action at t gives the accident score for frame t and where
+to look at frame t + 1, and the episode ends (``truncated``; the end of a clip is not an accident) after the
+last frame. When a slot's clip ends it starts the next clip in the same call (the returned observation is the
+new clip's first), and the last observation of the old clip is in ``info["final_obs"]`` with
+``info["_final_obs"]`` marking the slots it applies to.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from ..data import Clip
+from ..vision.attention import AttentionObserver, to_tensor
+from .actions import action_to_fixation, action_to_score
+from .config import EnvConfig
+from .rewards import anticipation_reward, fixation_reward
+
+
+@dataclass
+class Episode:
+    """What a slot needs about its clip, on the observer's device."""
+
+    clip: Clip
+    index: int  # position of the clip in the dataset
+    frames: torch.Tensor  # (T, H, W, 3) uint8
+    bottom_up: torch.Tensor  # (T, 1, h, w)
+    features: torch.Tensor  # (T, C, h, w)
+    gt_fixations: torch.Tensor  # (T, 2) pixels
+    gt_mask: torch.Tensor  # (T,) bool
+    box: torch.Tensor  # (4,) content box (top, left, rows, cols)
+    t: int = 0
+    state: torch.Tensor | None = None  # (D,) the observation of frame t
+    fused: torch.Tensor | None = None  # (1, h, w) the fused saliency of frame t
+    fixation: torch.Tensor | None = None  # (2,) where the agent looks at frame t (None before its first action)
+
+    @property
+    def length(self) -> int:
+        return len(self.frames)
+
+    @property
+    def toa(self) -> int:
+        return -1 if self.clip.toa is None else self.clip.toa
+
+
+class ClipSampler:
+    """Clip indices for resets: a new random permutation per pass (``shuffle``), or 0, 1, 2, ... in order."""
+
+    def __init__(self, size: int, shuffle: bool = True):
+        if size == 0:
+            raise ValueError("the environment needs at least one clip")
+        self.size, self.shuffle = size, shuffle
+        self.seed(None)
+
+    def seed(self, rng: np.random.Generator | None) -> None:
+        self.rng = rng or np.random.default_rng()
+        self.order: list[int] = []
+
+    def next(self) -> int:
+        if not self.order:
+            self.order = list(self.rng.permutation(self.size)) if self.shuffle else list(range(self.size))
+        return int(self.order.pop(0))
+
+
+class BatchDashCamEnv:
+    """B DashCam episodes stepped together. ``dataset`` is any sized, indexable sequence of :class:`Clip`."""
+
+    def __init__(self, dataset: Sequence[Clip], observer: AttentionObserver, config: EnvConfig | None = None,
+                 batch_size: int = 1, shuffle: bool = True, autoreset: bool = True):
+        self.dataset, self.observer = dataset, observer
+        self.config = config or EnvConfig()
+        self.batch_size, self.autoreset = batch_size, autoreset
+        self.sampler = ClipSampler(len(dataset), shuffle)
+        self.device = observer.device
+        self.episodes: list[Episode | None] = [None] * batch_size
+
+    @property
+    def state_dim(self) -> int:
+        return self.observer.state_dim
+
+    # -- episodes -------------------------------------------------------------------------------------------
+
+    def load(self, index: int) -> Episode:
+        clip = self.dataset[index]
+        height, width = clip.size
+        bottom_up, features = self.observer.bottom_up(clip.frames)
+        box = clip.meta.get("content_box", (0, 0, height, width))
+        return Episode(
+            clip=clip, index=index,
+            frames=torch.as_tensor(clip.frames, device=self.device),
+            bottom_up=bottom_up, features=features,
+            gt_fixations=torch.as_tensor(clip.fixations, dtype=torch.float32, device=self.device),
+            gt_mask=torch.as_tensor(clip.fixation_mask, device=self.device),
+            box=torch.tensor(box, dtype=torch.float32, device=self.device),
+        )
+
+    def _first_observation(self, episode: Episode) -> None:
+        # The first observation is bottom-up only: the agent has not chosen where to look yet.
+        state, fused = self.observer.observe(None, episode.bottom_up[:1], episode.features[:1], None,
+                                             torch.zeros(1, device=self.device))
+        episode.state, episode.fused = state[0], fused[0]
+
+    def reset(self, seed: int | None = None, indices: Sequence[int] | None = None) -> tuple[np.ndarray, dict]:
+        """Start every slot on a new clip (``indices`` picks them; otherwise the sampler, seeded by ``seed``)."""
+        if seed is not None:
+            self.sampler.seed(np.random.default_rng(seed))
+        if indices is not None and len(indices) != self.batch_size:
+            raise ValueError(f"indices must name {self.batch_size} clips, got {len(indices)}")
+        for slot in range(self.batch_size):
+            index = self.sampler.next() if indices is None else int(indices[slot])
+            self.episodes[slot] = self.load(index)
+            self._first_observation(self.episodes[slot])
+        return self._states(), self._info()
+
+    # -- stepping -------------------------------------------------------------------------------------------
+
+    def step(self, actions: np.ndarray | torch.Tensor):
+        """Apply (B, 3) actions; return (obs (B, D), reward (B,), terminated (B,), truncated (B,), info)."""
+        if any(e is None for e in self.episodes):
+            raise RuntimeError("call reset() before step()")
+        if any(e.t >= e.length for e in self.episodes):
+            raise RuntimeError("the episode is over (truncated at the clip's end); call reset()")
+        actions = torch.as_tensor(actions, dtype=torch.float32, device=self.device).reshape(self.batch_size, -1)
+        if actions.shape[1] != 3:
+            raise ValueError(f"actions must be (B, 3) = [score, x, y] in [-1, 1], got {tuple(actions.shape)}")
+        if not torch.isfinite(actions).all():
+            raise ValueError("actions contain NaN or inf")
+        actions = actions.clamp(-1, 1)
+        cfg, episodes = self.config, self.episodes
+        score = action_to_score(actions[:, 0])
+        fixation = action_to_fixation(actions[:, 1:], torch.stack([e.box for e in episodes]))
+        rewards = self._rewards(score, fixation)
+        rho = self.observer.next_rho(score)
+        info = self._info(score=score, fixation=fixation, rho=rho, rewards=rewards)
+
+        for episode, point in zip(episodes, fixation, strict=True):
+            episode.t += 1
+            episode.fixation = point
+        truncated = np.array([e.t >= e.length for e in episodes])
+        live = [i for i, e in enumerate(episodes) if e.t < e.length]
+        if live:
+            t = [episodes[i].t for i in live]
+            images = to_tensor(torch.stack([episodes[i].frames[k] for i, k in zip(live, t, strict=True)]), self.device)
+            bottom_up = torch.stack([episodes[i].bottom_up[k] for i, k in zip(live, t, strict=True)])
+            features = torch.stack([episodes[i].features[k] for i, k in zip(live, t, strict=True)])
+            states, fused = self.observer.observe(images, bottom_up, features, fixation[live], rho[live])
+            for j, i in enumerate(live):
+                episodes[i].state, episodes[i].fused = states[j], fused[j]
+        info["final_obs"] = np.zeros((self.batch_size, self.state_dim), np.float32)
+        info["_final_obs"] = truncated.copy()
+        if self.autoreset:
+            for slot in np.flatnonzero(truncated):
+                info["final_obs"][slot] = episodes[slot].state.cpu().numpy()
+                self.episodes[slot] = self.load(self.sampler.next())
+                self._first_observation(self.episodes[slot])
+        total = (cfg.anticipation_weight * rewards["anticipation"] + cfg.fixation_weight * rewards["fixation"])
+        terminated = np.zeros(self.batch_size, bool)
+        return self._states(), total.cpu().numpy().astype(np.float32), terminated, truncated, info
+
+    def _rewards(self, score: torch.Tensor, fixation: torch.Tensor) -> dict[str, torch.Tensor]:
+        cfg, episodes = self.config, self.episodes
+        label = torch.tensor([e.clip.label for e in episodes], device=self.device)
+        fps = torch.tensor([e.clip.fps for e in episodes], dtype=torch.float32, device=self.device)
+        t = torch.tensor([e.t for e in episodes], dtype=torch.float32, device=self.device) / fps
+        toa = torch.tensor([max(e.toa, 0) for e in episodes], dtype=torch.float32, device=self.device) / fps
+        anticipation = anticipation_reward(score, label, t, toa, cfg.score_threshold, cfg.strict_threshold,
+                                           cfg.negative_reward, cfg.negative_weight)
+        if not cfg.fixation_reward:
+            return {"anticipation": anticipation, "fixation": torch.zeros_like(anticipation)}
+        nxt = [min(e.t + 1, e.length - 1) for e in episodes]  # the action says where to look next
+        target = torch.stack([e.gt_fixations[k] for e, k in zip(episodes, nxt, strict=True)])
+        valid = torch.stack([e.gt_mask[k] for e, k in zip(episodes, nxt, strict=True)])
+        size = episodes[0].clip.size
+        return {"anticipation": anticipation, "fixation": fixation_reward(fixation, target, valid, size,
+                                                                          cfg.fixation_scale)}
+
+    # -- views ----------------------------------------------------------------------------------------------
+
+    def _states(self) -> np.ndarray:
+        return torch.stack([e.state for e in self.episodes]).cpu().numpy().astype(np.float32)
+
+    def _info(self, score=None, fixation=None, rho=None, rewards=None) -> dict:
+        """Per-slot arrays describing the step just taken (score, fixation in pixels, rho, time) and the clip."""
+        episodes = self.episodes
+        info = {
+            "video_id": [e.clip.video_id for e in episodes],
+            "clip_index": np.array([e.index for e in episodes]),
+            "label": np.array([e.clip.label for e in episodes]),
+            "toa": np.array([e.toa for e in episodes]),
+            "step": np.array([e.t for e in episodes]),
+            "time": np.array([e.t / e.clip.fps for e in episodes], np.float32),
+            "gt_fixation": torch.stack([e.gt_fixations[min(e.t + 1, e.length - 1)] for e in episodes]).cpu().numpy(),
+            "gt_fixation_mask": torch.stack([e.gt_mask[min(e.t + 1, e.length - 1)] for e in episodes]).cpu().numpy(),
+        }
+        if score is not None:
+            info.update(score=score.cpu().numpy(), fixation=fixation.cpu().numpy(), rho=rho.cpu().numpy(),
+                        reward_anticipation=rewards["anticipation"].cpu().numpy(),
+                        reward_fixation=rewards["fixation"].cpu().numpy())
+        return info

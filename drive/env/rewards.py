@@ -1,0 +1,45 @@
+"""DRIVE's rewards (§7.5), with the reference's degenerate cases fixed (B6).
+
+The dense anticipation reward at step t is ``w_t * XNOR(score >= threshold, label)``: positives earn the
+earliness weight ``w_t = (exp(max(0, toa - t)) - 1) / (exp(toa) - 1)`` (times in seconds), 1 at the start and 0
+from the accident on; negatives earn a constant weight per correct step (the reference gives them 0 because its
+formula is 0 for toa < 0, and NaN for a positive with toa = 0; here w = 0 when toa = 0). The fixation reward is
+``exp(-scale * d^2)`` with d the distance between the predicted fixation and the ground truth of the *next*
+frame in coordinates normalised by the frame size, and 0 where no ground truth exists.
+"""
+
+from __future__ import annotations
+
+import torch
+
+
+def earliness_weight(t: torch.Tensor, toa: torch.Tensor) -> torch.Tensor:
+    """w_t for step times ``t`` and accident times ``toa`` (seconds, same shape); 0 where toa <= 0."""
+    positive = toa > 0
+    safe_toa = torch.where(positive, toa, torch.ones_like(toa))
+    weight = torch.expm1(torch.clamp(safe_toa - t, min=0)) / torch.expm1(safe_toa)
+    return torch.where(positive, weight, torch.zeros_like(weight))
+
+
+def anticipation_reward(score: torch.Tensor, label: torch.Tensor, t: torch.Tensor, toa: torch.Tensor,
+                        threshold: float = 0.5, strict: bool = False, negative_reward: str = "constant",
+                        negative_weight: float = 0.25) -> torch.Tensor:
+    """(B,) reward for accident scores in [0, 1]; ``t``/``toa`` in seconds (toa ignored for negatives)."""
+    alarm = score > threshold if strict else score >= threshold
+    correct = (alarm == label.bool()).to(score.dtype)
+    if negative_reward == "reference":
+        negative = torch.zeros_like(score)
+    elif negative_reward == "constant":
+        negative = torch.full_like(score, negative_weight)
+    else:
+        raise ValueError(f"negative_reward must be 'constant' or 'reference', got {negative_reward!r}")
+    weight = torch.where(label.bool(), earliness_weight(t, toa), negative)
+    return weight * correct
+
+
+def fixation_reward(fixation: torch.Tensor, target: torch.Tensor, valid: torch.Tensor,
+                    frame_size: tuple[int, int], scale: float = 10.0) -> torch.Tensor:
+    """(B,) exp(-scale * d^2), d between (B, 2) pixel points normalised by ``frame_size`` = (H, W); 0 if invalid."""
+    norm = torch.tensor([frame_size[1], frame_size[0]], dtype=fixation.dtype, device=fixation.device)
+    d2 = (((fixation - target) / norm) ** 2).sum(dim=1)
+    return torch.exp(-scale * d2) * valid.to(fixation.dtype)

@@ -1,0 +1,53 @@
+"""Checkpoints: explicit dicts written atomically, kept to the last K, loaded with ``weights_only=True``."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+from pathlib import Path
+
+import torch
+
+import drive
+
+
+def code_version() -> str:
+    """The package version and, in a git checkout, the commit (with ``+dirty`` for uncommitted changes)."""
+    root = Path(drive.__file__).resolve().parents[1]
+    try:
+        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
+                                text=True, timeout=5, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=5).stdout.strip()
+        return f"{drive.__version__}+{commit}{'.dirty' if dirty else ''}"
+    except (OSError, subprocess.SubprocessError):
+        return drive.__version__
+
+
+def save_checkpoint(path: str | Path, payload: dict) -> Path:
+    """Write ``payload`` to ``path`` via a temporary file and a rename, so a crash never leaves half a file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")
+    torch.save(payload, tmp)
+    os.replace(tmp, path)
+    return path
+
+
+def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict:
+    """Load a checkpoint written by :func:`save_checkpoint` (tensors and plain Python values only)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: checkpoint not found")
+    return torch.load(path, map_location=map_location, weights_only=True)
+
+
+def keep_last(directory: str | Path, pattern: str, keep: int) -> list[Path]:
+    """Delete all but the ``keep`` newest files named like ``pattern`` (a regex with one number group)."""
+    regex = re.compile(pattern)
+    numbered = sorted((int(m.group(1)), p) for p in Path(directory).glob("*") if (m := regex.fullmatch(p.name)))
+    removed = [p for _, p in numbered[:-keep]] if keep > 0 else []
+    for path in removed:
+        path.unlink()
+    return removed

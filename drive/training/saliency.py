@@ -1,0 +1,263 @@
+"""Saliency pretraining: fit a saliency network to a dataset's attention maps, evaluate it on held-out clips.
+
+Frames come clip by clip (shuffled), in minibatches of ``batch_frames`` frames of one clip; targets are the
+dataset's saliency (or focus) maps resized to the network's output (1/8 of the frame). Each epoch ends with a
+validation pass scored by SIM, CC, KLD and, where the clips have fixation points, NSS and AUC-Judd, all at the
+output resolution. Checkpoints keep the last K epochs plus the best one by validation CC.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch.utils.data import DataLoader
+from tqdm import tqdm
+
+from ..data import open_dataset
+from ..data.synthetic.pipeline import load_preset
+from ..data.synthetic.generator import generate_dataset
+from ..data.video import atomic_write_text
+from ..evaluation.saliency import fixation_map_from_points, saliency_scores
+from ..seeding import seed_everything
+from ..vision.saliency import build_saliency_model, kld_cc_loss, mlnet_loss
+from .checkpoints import code_version, keep_last, save_checkpoint
+
+log = logging.getLogger("drive.training.saliency")
+
+
+@dataclass
+class DataConfig:
+    """Which dataset to read and how (the ``data`` config group)."""
+
+    root: str = "data/synthetic/small/dada_small"
+    """Dataset root as downloaded or generated."""
+    format: str = "dada_small"
+    train_split: str = "training"
+    val_split: str = "validation"
+    test_split: str = "testing"
+    frame_interval: int = 5
+    """Keep every n-th source frame (DRIVE: 5, i.e. 6 steps per second at 30 fps)."""
+    transform: str = "none"
+    """"none", "resize" or "letterbox" (DRIVE's 480x640 padding for DADA frames)."""
+    size: list[int] | None = None
+    """(H, W) for resize/letterbox; H and W must be multiples of 8 for the saliency networks."""
+    maps: str = "salmap"
+    """dada_small only: "salmap" or "focus" videos as saliency targets."""
+    data_aug: bool = False
+    """dada_small only: keep repeated list rows as temporal crops (training split only)."""
+    synthetic_preset: str | None = "small"
+    """If ``root`` does not exist, generate this synthetic preset into its parent folder first (None: never)."""
+
+
+@dataclass
+class SaliencyModelConfig:
+    """The saliency network (the ``saliency`` config group)."""
+
+    name: str = "light"
+    """"light" (laptop-friendly, the default for synthetic data) or "mlnet" (DRIVE's VGG-16 MLNet)."""
+    options: dict = field(default_factory=dict)
+    """Keyword arguments of the network's constructor (e.g. width, out_channels, prior_init)."""
+    vgg16_weights: str | None = None
+    """mlnet only: a torchvision-format VGG-16 state-dict file on disk to initialise the backbone."""
+    checkpoint: str | None = None
+    """A saliency checkpoint of this codebase to start from (or, for the environment, to use)."""
+
+
+@dataclass
+class SaliencyTrainConfig:
+    """``drive-train-saliency`` (``configs/saliency.yaml``)."""
+
+    data: DataConfig = field(default_factory=DataConfig)
+    saliency: SaliencyModelConfig = field(default_factory=SaliencyModelConfig)
+    seed: int = 0
+    device: str = "auto"
+    """"auto" (CUDA when available), "cpu" or "cuda[:N]"."""
+    deterministic: bool = False
+    epochs: int = 6
+    batch_frames: int = 16
+    lr: float = 1e-3
+    weight_decay: float = 1e-4
+    loss: str = "kld_cc"
+    """"kld_cc" (KL divergence minus correlation) or "mlnet" (the MLNet paper loss with its prior term)."""
+    prior_divisor: str = "cells"
+    """mlnet loss: divide the prior term by its 48 cells ("cells", as intended) or by 1 ("reference", B14)."""
+    max_train_clips: int | None = None
+    max_val_clips: int | None = None
+    num_workers: int = 2
+    keep_checkpoints: int = 3
+
+
+def resolve_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def ensure_data(cfg: DataConfig) -> None:
+    """Generate the synthetic dataset the config points at when it is missing (and a preset is named)."""
+    root = Path(cfg.root)
+    if root.exists() or cfg.synthetic_preset is None:
+        return
+    log.info("%s is missing: generating the %r synthetic preset", root, cfg.synthetic_preset)
+    generate_dataset(load_preset(cfg.synthetic_preset), root.parent, workers=2)
+
+
+def open_split(cfg: DataConfig, split: str, train: bool = False):
+    options = {}
+    if cfg.format == "dada_small":
+        options = {"saliency": cfg.maps, "data_aug": cfg.data_aug and train}
+    return open_dataset(cfg.root, cfg.format, split, frame_interval=cfg.frame_interval,
+                        transform=cfg.transform if cfg.transform != "none" else None, size=cfg.size, **options)
+
+
+def build_model(cfg: SaliencyModelConfig) -> torch.nn.Module:
+    """The configured network: from a checkpoint of this codebase, from VGG-16 weights, or freshly initialised."""
+    if cfg.checkpoint:
+        from ..vision.saliency import load_saliency_checkpoint
+
+        return load_saliency_checkpoint(cfg.checkpoint)
+    if cfg.name == "mlnet" and cfg.vgg16_weights:
+        from ..vision.saliency import MLNet
+
+        return MLNet.from_vgg16(cfg.vgg16_weights, **cfg.options)
+    return build_saliency_model(cfg.name, **cfg.options)
+
+
+def clip_targets(clip, out_size: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor, np.ndarray]:
+    """Frames (T, 3, H, W) in [0, 1], target maps (T, 1, h, w) and fixation maps (T, h, w) at the output size."""
+    if clip.saliency is None:
+        raise ValueError(f"{clip.video_id}: the dataset has no saliency maps to train on")
+    height, width = clip.size
+    if height % 8 or width % 8:
+        raise ValueError(f"frames are {width}x{height}; the saliency networks need multiples of 8 "
+                         "(set data.transform=resize and data.size)")
+    images = torch.from_numpy(clip.frames).permute(0, 3, 1, 2).float().div(255)
+    maps = F.interpolate(torch.from_numpy(clip.saliency)[:, None], size=out_size, mode="area")
+    scale = np.array([out_size[1] / width, out_size[0] / height])
+    fixations = np.stack([fixation_map_from_points(p[None] * scale, m[None], out_size)
+                          for p, m in zip(clip.fixations, clip.fixation_mask, strict=True)])
+    return images, maps, fixations
+
+
+def saliency_loss(cfg: SaliencyTrainConfig, model, pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    if cfg.loss == "kld_cc":
+        return kld_cc_loss(pred, target)
+    if cfg.loss == "mlnet":
+        return mlnet_loss(pred, target, prior=getattr(model, "prior", None), prior_divisor=cfg.prior_divisor)
+    raise ValueError(f"loss must be 'kld_cc' or 'mlnet', got {cfg.loss!r}")
+
+
+def _loader(dataset, limit: int | None, workers: int, shuffle: bool, seed: int):
+    indices = list(range(len(dataset)))[: limit or None]
+    generator = torch.Generator().manual_seed(seed)
+    subset = torch.utils.data.Subset(dataset, indices)
+    return DataLoader(subset, batch_size=None, shuffle=shuffle, num_workers=workers, generator=generator,
+                      persistent_workers=False)
+
+
+@torch.no_grad()
+def evaluate(cfg: SaliencyTrainConfig, model, dataset, device, limit: int | None = None) -> dict:
+    """Validation loss and saliency metrics over the clips of ``dataset`` (mean over frames and over videos)."""
+    model.eval()
+    preds, gts, fixation_maps, ids, losses = [], [], [], [], []
+    for clip in _loader(dataset, limit, cfg.num_workers, False, cfg.seed):
+        images, maps, fixations = clip_targets(clip, _out_size(model, clip))
+        pred = torch.cat([model(images[i:i + cfg.batch_frames].to(device))[0].cpu()
+                          for i in range(0, len(images), cfg.batch_frames)])
+        losses.append(float(saliency_loss(cfg, model, pred, maps)))
+        preds.append(pred[:, 0].numpy())
+        gts.append(maps[:, 0].numpy())
+        fixation_maps.append(fixations)
+        ids += [clip.video_id] * len(pred)
+    has_fixations = any(f.any() for f in fixation_maps)
+    scores = saliency_scores(np.concatenate(preds), np.concatenate(gts),
+                             np.concatenate(fixation_maps) if has_fixations else None, np.array(ids))
+    scores["loss"] = float(np.mean(losses))
+    scores["clips"] = len(losses)
+    return scores
+
+
+def _out_size(model, clip) -> tuple[int, int]:
+    stride = getattr(model, "stride", 8)
+    return clip.size[0] // stride, clip.size[1] // stride
+
+
+def _payload(cfg, model, optimizer, epoch, metrics) -> dict:
+    return {
+        "kind": "saliency",
+        "model_name": getattr(model, "name", cfg.saliency.name),
+        "model_options": dict(cfg.saliency.options),
+        "state_dict": model.state_dict(),
+        "optimizer": optimizer.state_dict(),
+        "epoch": epoch,
+        "metrics": metrics,
+        "config": json.loads(json.dumps(asdict(cfg))),
+        "code_version": code_version(),
+    }
+
+
+def train_saliency(cfg: SaliencyTrainConfig, run_dir: str | Path, writer=None) -> dict:
+    """Train, validate every epoch, checkpoint; return (and write ``metrics.json``) the history and the best."""
+    run_dir = Path(run_dir)
+    seed_everything(cfg.seed, cfg.deterministic)
+    device = resolve_device(cfg.device)
+    ensure_data(cfg.data)
+    train_set, val_set = open_split(cfg.data, cfg.data.train_split, train=True), open_split(cfg.data, cfg.data.val_split)
+    model = build_model(cfg.saliency).to(device)
+    trainable = [p for p in model.parameters() if p.requires_grad]
+    optimizer = torch.optim.Adam(trainable, lr=cfg.lr, weight_decay=cfg.weight_decay)
+    if writer is not None:
+        writer.add_text("config", f"```\n{json.dumps(asdict(cfg), indent=2)}\n```")
+        writer.add_scalar("model/parameters", sum(p.numel() for p in model.parameters()))
+        writer.add_scalar("model/trainable_parameters", sum(p.numel() for p in trainable))
+    history, best, step = [], None, 0
+    ckpt_dir = run_dir / "checkpoints"
+    for epoch in tqdm(range(1, cfg.epochs + 1), desc="epochs", unit="epoch"):
+        model.train()
+        epoch_losses = []
+        clips = _loader(train_set, cfg.max_train_clips, cfg.num_workers, True, cfg.seed + epoch)
+        for clip in tqdm(clips, desc=f"epoch {epoch}", unit="clip", leave=False):
+            images, maps, _ = clip_targets(clip, _out_size(model, clip))
+            order = torch.randperm(len(images))
+            for i in range(0, len(order), cfg.batch_frames):
+                batch = order[i:i + cfg.batch_frames]
+                pred, _ = model(images[batch].to(device))
+                loss = saliency_loss(cfg, model, pred, maps[batch].to(device))
+                if not math.isfinite(loss.item()):
+                    raise FloatingPointError(f"epoch {epoch}, step {step}: the saliency loss is {loss.item()}; "
+                                             f"the last good checkpoint is in {ckpt_dir}")
+                optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                optimizer.step()
+                epoch_losses.append(loss.item())
+                if writer is not None:
+                    writer.add_scalar("loss/train", loss.item(), step)
+                step += 1
+        val = evaluate(cfg, model, val_set, device, cfg.max_val_clips)
+        record = {"epoch": epoch, "train_loss": float(np.mean(epoch_losses)), "val": val}
+        history.append(record)
+        if writer is not None:
+            writer.add_scalar("loss/val", val["loss"], epoch)
+            for key in ("sim", "cc", "kld", "nss", "auc_judd"):
+                if val.get(key) is not None:
+                    writer.add_scalar(f"val/{key}", val[key], epoch)
+        payload = _payload(cfg, model, optimizer, epoch, record)
+        save_checkpoint(ckpt_dir / f"saliency_epoch_{epoch:03d}.pt", payload)
+        keep_last(ckpt_dir, r"saliency_epoch_(\d+)\.pt", cfg.keep_checkpoints)
+        if best is None or val["cc"] > best["val"]["cc"]:
+            best = record
+            save_checkpoint(ckpt_dir / "best.pt", payload)
+        log.info("epoch %d: train loss %.4f, val loss %.4f, CC %.3f, SIM %.3f, KLD %.3f", epoch,
+                 record["train_loss"], val["loss"], val["cc"], val["sim"], val["kld"])
+    summary = {"best_epoch": best["epoch"], "best": best, "history": history,
+               "best_checkpoint": str(ckpt_dir / "best.pt"), "code_version": code_version()}
+    atomic_write_text(run_dir / "metrics.json", json.dumps(summary, indent=2))
+    return summary
+

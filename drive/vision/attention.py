@@ -1,0 +1,206 @@
+"""Attention fusion and the pooled state (DRIVE §7.3), and the observer that turns frames into states.
+
+A state is made the way a driver looks. The bottom-up saliency S_bu of the frame and the top-down saliency S_td
+of the frame foveated at the agent's fixation are each min-max normalised and fused,
+``S = (1 - rho) * S_bu + rho * S_td``, with a fixed rho (static fusion) or rho = min(score, margin) from the
+agent's last accident score (dynamic attention fusion). The state is
+``[global max pool, global average pool]`` of ``S * bottom`` (the bottom features of the *un-foveated* frame),
+each half L2-normalised: 2C numbers for C feature channels.
+
+Bottom-up saliency and features do not depend on the agent, so the observer computes them once per frame and
+keeps them (:class:`BottomUpCache`); a step then costs one network pass, the foveated one.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from collections import OrderedDict
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from .foveation import Foveator
+
+FUSIONS = ("dynamic", "static", "bottom_up")
+
+
+def minmax(maps: torch.Tensor, eps: float = 1e-6) -> torch.Tensor:
+    """Per-map min-max normalisation of (B, 1, h, w) maps to [0, 1] (the reference's eps 1e-6)."""
+    flat = maps.flatten(1)
+    low = flat.min(dim=1).values.view(-1, 1, 1, 1)
+    high = flat.max(dim=1).values.view(-1, 1, 1, 1)
+    return (maps - low) / (high - low + eps)
+
+
+def fuse(bottom_up: torch.Tensor, top_down: torch.Tensor, rho: torch.Tensor) -> torch.Tensor:
+    """(1 - rho) * S_bu + rho * S_td for (B, 1, h, w) maps and rho (B,)."""
+    rho = rho.view(-1, 1, 1, 1).to(bottom_up)
+    return (1 - rho) * bottom_up + rho * top_down
+
+
+def pool_state(saliency: torch.Tensor, features: torch.Tensor, normalize: bool = True) -> torch.Tensor:
+    """State (B, 2C) = [max pool, avg pool] of ``saliency`` (B, 1, h, w) * ``features`` (B, C, h, w)."""
+    weighted = (saliency * features).flatten(2)
+    state_max, state_avg = weighted.max(dim=2).values, weighted.mean(dim=2)
+    if normalize:  # each half separately, as the reference does
+        state_max, state_avg = F.normalize(state_max, dim=1), F.normalize(state_avg, dim=1)
+    return torch.cat([state_max, state_avg], dim=1)
+
+
+def dynamic_rho(score: torch.Tensor, margin: float) -> torch.Tensor:
+    """Dynamic attention fusion: the more the agent suspects an accident, the more top-down attention."""
+    return torch.clamp(score, max=margin)
+
+
+class BottomUpCache:
+    """Bottom-up maps and features per clip: an in-memory LRU bounded in bytes, and an optional folder.
+
+    Values are (S_bu (T, 1, h, w), bottom (T, C, h, w)) float32 tensors kept on the CPU; files are written
+    atomically as ``<dir>/<key>.pt`` and loaded with ``weights_only=True``.
+    """
+
+    def __init__(self, memory_mb: float = 1024.0, directory: str | Path | None = None):
+        self.limit = int(memory_mb * 2**20)
+        self.directory = Path(directory) if directory else None
+        self._items: OrderedDict[str, tuple[torch.Tensor, torch.Tensor]] = OrderedDict()
+        self._bytes = 0
+        self.hits = self.misses = 0
+
+    @staticmethod
+    def _size(value) -> int:
+        return sum(t.numel() * t.element_size() for t in value)
+
+    def get(self, key: str) -> tuple[torch.Tensor, torch.Tensor] | None:
+        if key in self._items:
+            self._items.move_to_end(key)
+            self.hits += 1
+            return self._items[key]
+        path = self.directory / f"{key}.pt" if self.directory else None
+        if path is not None and path.is_file():
+            data = torch.load(path, map_location="cpu", weights_only=True)
+            value = (data["bottom_up"], data["features"])
+            self._remember(key, value)
+            self.hits += 1
+            return value
+        self.misses += 1
+        return None
+
+    def put(self, key: str, value: tuple[torch.Tensor, torch.Tensor]) -> None:
+        value = tuple(v.detach().to("cpu", torch.float32).contiguous() for v in value)
+        self._remember(key, value)
+        if self.directory is not None:
+            self.directory.mkdir(parents=True, exist_ok=True)
+            path = self.directory / f"{key}.pt"
+            tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")
+            torch.save({"bottom_up": value[0], "features": value[1]}, tmp)
+            os.replace(tmp, path)
+
+    def _remember(self, key: str, value) -> None:
+        size = self._size(value)
+        if size > self.limit:
+            return
+        self._items[key] = value
+        self._bytes += size
+        while self._bytes > self.limit:
+            _, old = self._items.popitem(last=False)
+            self._bytes -= self._size(old)
+
+
+def model_fingerprint(model: torch.nn.Module) -> str:
+    """A digest of a model's class and every parameter and buffer: two models share cached maps only if equal."""
+    digest = hashlib.sha1(type(model).__name__.encode())
+    for name, tensor in sorted(model.state_dict().items()):
+        digest.update(name.encode())
+        digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+    return digest.hexdigest()[:16]
+
+
+def frames_key(frames: np.ndarray, fingerprint: str) -> str:
+    """Cache key of a clip's frames under one model: the content, so a changed file cannot hit a stale entry."""
+    digest = hashlib.sha1(fingerprint.encode())
+    digest.update(str(frames.shape).encode())
+    digest.update(np.ascontiguousarray(frames).tobytes())
+    return digest.hexdigest()
+
+
+def to_tensor(frames: np.ndarray | torch.Tensor, device: torch.device | str) -> torch.Tensor:
+    """(T, H, W, 3) uint8 frames -> (T, 3, H, W) float32 in [0, 1] on ``device``."""
+    frames = torch.as_tensor(frames, device=device)
+    return frames.permute(0, 3, 1, 2).to(torch.float32).div_(255.0)
+
+
+class AttentionObserver:
+    """Turns frames and fixations into states with one saliency network (shared by both passes).
+
+    Args:
+        model: a saliency network, ``model(images (B,3,H,W) in [0,1]) -> (saliency (B,1,h,w), bottom (B,C,h,w))``.
+        fusion: "dynamic" (rho = min(score, margin)), "static" (fixed ``rho``) or "bottom_up" (no top-down).
+        sigma, levels: foveation parameters (sigma in pixels of the frame; None = min(H, W) / 6).
+        state_norm: L2-normalise each half of the state.
+        cache: where bottom-up results are kept; None computes them afresh for every clip.
+        chunk: frames per network call when computing a clip's bottom-up maps.
+    """
+
+    def __init__(self, model: torch.nn.Module, fusion: str = "dynamic", rho: float = 0.97, margin: float = 0.5,
+                 sigma: float | None = None, levels: int = 5, state_norm: bool = True,
+                 cache: BottomUpCache | None = None, device: str | torch.device = "cpu", chunk: int = 16):
+        if fusion not in FUSIONS:
+            raise ValueError(f"fusion must be one of {FUSIONS}, got {fusion!r}")
+        self.device = torch.device(device)
+        self.model = model.to(self.device).eval()
+        self.foveator = Foveator(sigma=sigma, levels=levels).to(self.device)
+        self.fusion, self.rho, self.margin = fusion, rho, margin
+        self.state_norm, self.cache, self.chunk = state_norm, cache, chunk
+        self.fingerprint = model_fingerprint(self.model)
+
+    @property
+    def state_dim(self) -> int:
+        return 2 * int(self.model.out_channels)
+
+    @torch.no_grad()
+    def saliency(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Min-max normalised saliency (B, 1, h, w) and bottom features (B, C, h, w) of (B, 3, H, W) images."""
+        maps, features = self.model(images)
+        return minmax(maps), features
+
+    @torch.no_grad()
+    def bottom_up(self, frames: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        """Bottom-up maps (T, 1, h, w) and features (T, C, h, w) of a clip's (T, H, W, 3) uint8 frames."""
+        key = frames_key(frames, self.fingerprint) if self.cache is not None else None
+        cached = self.cache.get(key) if key else None
+        if cached is not None:
+            return cached[0].to(self.device), cached[1].to(self.device)
+        parts = [self.saliency(to_tensor(frames[i:i + self.chunk], self.device))
+                 for i in range(0, len(frames), self.chunk)]
+        # Contiguous, as the cache stores them: reductions over differently strided memory can differ in the
+        # last bit, and cached and uncached observations must be identical.
+        value = (torch.cat([p[0] for p in parts]).contiguous(), torch.cat([p[1] for p in parts]).contiguous())
+        if key:
+            self.cache.put(key, value)
+        return value
+
+    def next_rho(self, score: torch.Tensor) -> torch.Tensor:
+        """rho for the next observation given the agent's accident scores (B,) in [0, 1]."""
+        if self.fusion == "dynamic":
+            return dynamic_rho(score, self.margin)
+        if self.fusion == "static":
+            return torch.full_like(score, self.rho)
+        return torch.zeros_like(score)
+
+    @torch.no_grad()
+    def observe(self, images: torch.Tensor, bottom_up: torch.Tensor, features: torch.Tensor,
+                fixations: torch.Tensor | None, rho: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """State (B, 2C) and fused saliency (B, 1, h, w).
+
+        ``images`` (B, 3, H, W) in [0, 1] are the current frames, ``bottom_up``/``features`` their cached
+        bottom-up results, ``fixations`` (B, 2) pixels where the agent looks (None: bottom-up only, as on the
+        first step of an episode), ``rho`` (B,) the fusion weights.
+        """
+        fused = bottom_up
+        if fixations is not None and self.fusion != "bottom_up":
+            top_down, _ = self.saliency(self.foveator(images, fixations))
+            fused = fuse(bottom_up, top_down, rho)
+        return pool_state(fused, features, self.state_norm), fused
