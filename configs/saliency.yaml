@@ -17,7 +17,7 @@ loss: kld_cc            # kld_cc | mlnet
 prior_divisor: cells    # mlnet loss: cells (intended) | reference (B14)
 max_train_clips: null
 max_val_clips: null
-num_workers: 2
+num_workers: 0          # DataLoader workers decoding clips (raise on machines with spare cores)
 keep_checkpoints: 3
 
 hydra:

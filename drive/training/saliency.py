@@ -21,8 +21,8 @@ from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from ..data import open_dataset
-from ..data.synthetic.pipeline import load_preset
 from ..data.synthetic.generator import generate_dataset
+from ..data.synthetic.pipeline import load_preset
 from ..data.video import atomic_write_text
 from ..evaluation.saliency import fixation_map_from_points, saliency_scores
 from ..seeding import seed_everything
@@ -90,7 +90,7 @@ class SaliencyTrainConfig:
     """mlnet loss: divide the prior term by its 48 cells ("cells", as intended) or by 1 ("reference", B14)."""
     max_train_clips: int | None = None
     max_val_clips: int | None = None
-    num_workers: int = 2
+    num_workers: int = 0
     keep_checkpoints: int = 3
 
 
@@ -209,7 +209,8 @@ def train_saliency(cfg: SaliencyTrainConfig, run_dir: str | Path, writer=None) -
     seed_everything(cfg.seed, cfg.deterministic)
     device = resolve_device(cfg.device)
     ensure_data(cfg.data)
-    train_set, val_set = open_split(cfg.data, cfg.data.train_split, train=True), open_split(cfg.data, cfg.data.val_split)
+    train_set = open_split(cfg.data, cfg.data.train_split, train=True)
+    val_set = open_split(cfg.data, cfg.data.val_split)
     model = build_model(cfg.saliency).to(device)
     trainable = [p for p in model.parameters() if p.requires_grad]
     optimizer = torch.optim.Adam(trainable, lr=cfg.lr, weight_decay=cfg.weight_decay)
