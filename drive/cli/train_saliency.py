@@ -29,7 +29,14 @@ def run(cfg: DictConfig) -> float:
         summary = train_saliency(config, run_dir, writer)
     best = summary["best"]
     print(f"best epoch {best['epoch']}: val CC {best['val']['cc']:.3f}, SIM {best['val']['sim']:.3f}, "
-          f"KLD {best['val']['kld']:.3f}; checkpoint {summary['best_checkpoint']}; metrics {run_dir / 'metrics.json'}")
+          f"KLD {best['val']['kld']:.3f}")
+    if "test" in summary:
+        test = summary["test"]
+        scores = ", ".join(f"{name} {test[key]:.3f}" for name, key in
+                           (("CC", "cc"), ("SIM", "sim"), ("KLD", "kld"), ("NSS", "nss"), ("AUC-Judd", "auc_judd"))
+                           if test.get(key) is not None)  # NSS and AUC need fixation points
+        print(f"test ({test['clips']} clips): {scores}")
+    print(f"checkpoint {summary['best_checkpoint']}; metrics {run_dir / 'metrics.json'}")
     return float(best["val"]["cc"])
 
 

@@ -26,7 +26,7 @@ from ..data.synthetic.pipeline import load_preset
 from ..data.video import atomic_write_text
 from ..evaluation.saliency import fixation_map_from_points, saliency_scores
 from ..seeding import seed_everything
-from ..vision.saliency import build_saliency_model, kld_cc_loss, mlnet_loss
+from ..vision.saliency import build_saliency_model, kld_cc_loss, load_saliency_checkpoint, mlnet_loss
 from .checkpoints import code_version, keep_last, save_checkpoint
 
 log = logging.getLogger("drive.training.saliency")
@@ -41,7 +41,8 @@ class DataConfig:
     format: str = "dada_small"
     train_split: str = "training"
     val_split: str = "validation"
-    test_split: str = "testing"
+    test_split: str | None = "testing"
+    """Scored once at the end with the checkpoint chosen on validation (None: skip)."""
     frame_interval: int = 5
     """Keep every n-th source frame (DRIVE: 5, i.e. 6 steps per second at 30 fps)."""
     transform: str = "none"
@@ -120,8 +121,6 @@ def open_split(cfg: DataConfig, split: str, train: bool = False):
 def build_model(cfg: SaliencyModelConfig) -> torch.nn.Module:
     """The configured network: from a checkpoint of this codebase, from VGG-16 weights, or freshly initialised."""
     if cfg.checkpoint:
-        from ..vision.saliency import load_saliency_checkpoint
-
         return load_saliency_checkpoint(cfg.checkpoint)
     if cfg.name == "mlnet" and cfg.vgg16_weights:
         from ..vision.saliency import MLNet
@@ -259,6 +258,14 @@ def train_saliency(cfg: SaliencyTrainConfig, run_dir: str | Path, writer=None) -
                  record["train_loss"], val["loss"], val["cc"], val["sim"], val["kld"])
     summary = {"best_epoch": best["epoch"], "best": best, "history": history,
                "best_checkpoint": str(ckpt_dir / "best.pt"), "code_version": code_version()}
+    if cfg.data.test_split:
+        # The held-out test split, scored once with the checkpoint chosen on validation.
+        best_model = load_saliency_checkpoint(ckpt_dir / "best.pt").to(device)
+        summary["test"] = evaluate(cfg, best_model, open_split(cfg.data, cfg.data.test_split), device)
+        if writer is not None:
+            for key in ("sim", "cc", "kld", "nss", "auc_judd"):
+                if summary["test"].get(key) is not None:
+                    writer.add_scalar(f"test/{key}", summary["test"][key], best["epoch"])
     atomic_write_text(run_dir / "metrics.json", json.dumps(summary, indent=2))
     return summary
 

@@ -79,6 +79,8 @@ def test_dada_small_letterbox_maps_frames_maps_and_fixations_together(dada_small
     expected = Letterbox((40, 40)).points(np.array([[2.0, 3.0]]), (H, W))[0]
     np.testing.assert_array_equal(clip.fixations[1], expected)
     np.testing.assert_array_equal(clip.fixations[3], [0, 0])  # "no fixation" stays 0 after mapping
+    assert clip.meta["content_box"] == (8, 0, 24, 40)  # (top, left, rows, cols) of the picture
+    assert open_dataset(dada_small, "dada_small", "training")[0].meta["content_box"] == (0, 0, H, W)
 
 
 def test_resize_maps_fixations_in_pixels(dada_small):

@@ -73,3 +73,19 @@ def test_fixation_to_action_inverts_the_mapping_inside_the_box():
     points = action_to_fixation(actions, LETTERBOX_BOX.repeat(2, 1))
     assert torch.allclose(fixation_to_action(points, LETTERBOX_BOX.repeat(2, 1)), actions, atol=1e-6)
     assert action_to_score(torch.tensor([-1.0, 0.0, 1.0])).tolist() == [0.0, 0.5, 1.0]
+
+
+def test_env_yaml_matches_the_schema():
+    from pathlib import Path
+
+    from omegaconf import OmegaConf
+
+    from drive.env import EnvConfig
+
+    root = Path(__file__).resolve().parents[2] / "configs" / "env"
+    default = OmegaConf.merge(OmegaConf.structured(EnvConfig), OmegaConf.load(root / "default.yaml"))
+    assert OmegaConf.to_object(default) == EnvConfig()  # the YAML states the defaults, nothing else
+    reference = OmegaConf.load(root / "reference.yaml")
+    reference.pop("defaults")
+    cfg = OmegaConf.to_object(OmegaConf.merge(default, reference))
+    assert (cfg.fusion, cfg.strict_threshold, cfg.negative_reward) == ("static", True, "reference")

@@ -43,6 +43,7 @@ def test_pretraining_learns_and_writes_metrics_and_checkpoints(tiny_root, tmp_pa
     for key in ("sim", "cc", "kld", "nss", "auc_judd"):
         assert isinstance(metrics["best"]["val"][key], float)
     assert metrics["best"]["val"]["n_frames_nss"] > 0  # synthetic clips have fixation points
+    assert metrics["test"]["clips"] == 4 and metrics["test"]["cc"] > untrained["cc"]  # held-out test split
     ckpts = sorted(p.name for p in (tmp_path / "checkpoints").iterdir())
     assert ckpts == ["best.pt", "saliency_epoch_001.pt", "saliency_epoch_002.pt", "saliency_epoch_003.pt"]
     payload = load_checkpoint(tmp_path / "checkpoints" / "best.pt")

@@ -1,0 +1,17 @@
+# The DashCam environment (schema: drive.env.EnvConfig). Defaults follow the paper; quirks are switches.
+fusion: dynamic          # dynamic (rho = min(score, fusion_margin)) | static (fixed rho) | bottom_up
+rho: 0.97                # static fusion weight (the released sac_ae_mlnet config)
+fusion_margin: 0.5
+state_norm: true         # L2-normalise each half of the state
+foveation_sigma: null    # pixels; null = min(H, W) / 6
+foveation_levels: 5
+score_threshold: 0.5     # alarm when score >= threshold
+strict_threshold: false  # true: score > threshold, as the reference reward
+negative_reward: constant  # constant | reference (negatives never earn the anticipation reward)
+negative_weight: 0.25
+fixation_reward: true
+fixation_scale: 10.0
+anticipation_weight: 1.0
+fixation_weight: 1.0
+cache_memory_mb: 1024    # bottom-up maps and features of recent clips; 0 disables
+cache_dir: null          # optional on-disk cache (keyed by model and clip content)
