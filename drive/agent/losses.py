@@ -1,0 +1,72 @@
+"""The agent's losses, each a short function that reads like its equation (DRIVE §8.3-8.4, the paper's Eq. 11-15).
+
+Times are in seconds. Accident scores p are in [0, 1]; fixations are compared in action coordinates [-1, 1].
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+
+def td_target(reward, terminated, next_q1, next_q2, next_log_prob, alpha: float, gamma: float) -> torch.Tensor:
+    """Clipped double-Q soft target: y = r + gamma (1 - terminated) (min(Q1', Q2') - alpha log pi(a'|s')).
+
+    Only ``terminated`` stops the bootstrap: the end of a clip is a truncation, not an accident.
+    """
+    soft_value = torch.min(next_q1, next_q2) - alpha * next_log_prob
+    return reward + gamma * (1 - terminated.float()) * soft_value
+
+
+def critic_loss(q1, q2, target) -> torch.Tensor:
+    return F.mse_loss(q1, target) + F.mse_loss(q2, target)
+
+
+def actor_loss(log_prob, q1, q2, alpha: float) -> torch.Tensor:
+    """SAC policy objective: E[alpha log pi(a|s) - min_j Q_j(s, a)] with a reparameterised a ~ pi."""
+    return (alpha * log_prob - torch.min(q1, q2)).mean()
+
+
+def temperature_loss(log_alpha: torch.Tensor, log_prob: torch.Tensor, target_entropy: float) -> torch.Tensor:
+    """J(alpha) = E[-alpha (log pi + H_0)], on log alpha for a positive alpha."""
+    return -(log_alpha * (log_prob + target_entropy).detach()).mean()
+
+
+def anticipation_loss(score: torch.Tensor, label: torch.Tensor, time: torch.Tensor, toa: torch.Tensor,
+                      eps: float = 1e-6) -> torch.Tensor:
+    """Exponentially weighted anticipation cross-entropy (the reference's ``exp_loss``), mean over the batch.
+
+    Positives: -w log p with w = exp(-max(0, toa - t - 1)), full weight from 1 s before the accident on (the
+    reference's shift); negatives: -log(1 - p). Example: toa 4.5 s, t 2 s -> w = exp(-1.5) = 0.223.
+    Rows with an unknown label (-1) are ignored; the loss is 0 when none is known.
+    """
+    known = label >= 0
+    if not known.any():
+        return score.sum() * 0.0
+    positive = label == 1
+    weight = torch.exp(-torch.clamp(toa - time - 1, min=0))
+    per_row = torch.where(positive, -weight * torch.log(score + eps), -torch.log(1 - score + eps))
+    return per_row[known].mean()
+
+
+def fixation_loss(predicted: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Mean squared distance between predicted and ground-truth fixations where one exists, in normalised frame
+    coordinates: action coordinates span 2 per frame side, hence the 1/2. 0 (not NaN, B27) when none exists."""
+    if not mask.any():
+        return predicted.sum() * 0.0
+    return (((predicted - target) / 2) ** 2).sum(dim=1)[mask].mean()
+
+
+def rae_loss(state: torch.Tensor, reconstruction: torch.Tensor, latent: torch.Tensor,
+             latent_lambda: float) -> torch.Tensor:
+    """Regularised auto-encoder: reconstruction MSE + latent_lambda * mean(0.5 ||z||^2)."""
+    return F.mse_loss(reconstruction, state) + latent_lambda * (0.5 * latent.pow(2).sum(dim=1)).mean()
+
+
+@torch.no_grad()
+def soft_update(target: torch.nn.Module, source: torch.nn.Module, tau: float) -> None:
+    """theta' <- (1 - tau) theta' + tau theta, for every parameter (buffers are copied)."""
+    for t, s in zip(target.parameters(), source.parameters(), strict=True):
+        t.lerp_(s, tau)
+    for t, s in zip(target.buffers(), source.buffers(), strict=True):
+        t.copy_(s)

@@ -1,0 +1,257 @@
+"""Stochastic multi-task SAC (DRIVE's improved SAC, Algorithm 1), with its ablations from one config.
+
+* ``sac_rae``: a state encoder shared by the critic and both policy heads, trained by the critic's TD loss and
+  an RAE reconstruction loss; the heads read its latent detached (SAC-AE), so the actor never moves it.
+* ``sac_mlp``: no encoder; the accident head reads the max-pooled half of the state, the fixation head the
+  average-pooled half; the critic reads the whole state.
+* ``sl``: the supervised losses only; no critic, no temperature.
+The actor loss is SAC's (with its gradient) plus beta_acc x the anticipation loss plus beta_fix x the fixation
+loss on the deterministic heads; ``actor_rl_gradient=False`` detaches the SAC term as the reference does (B2).
+With ``layout="single"`` one head covers every action dimension, which makes this a plain SAC for any
+gymnasium ``Box`` environment.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+import torch
+from torch import nn
+
+from . import losses
+from .config import AgentConfig
+from .networks import GaussianHead, StateDecoder, StateEncoder, TwinQ, init_weights_
+
+Hidden = tuple[torch.Tensor, torch.Tensor] | None
+
+
+class SACAgent(nn.Module):
+    """SAC with DRIVE's heads and auxiliary losses. ``update(batch) -> dict`` of the numbers to log."""
+
+    def __init__(self, obs_dim: int, action_low, action_high, config: AgentConfig | None = None,
+                 device: str | torch.device = "cpu"):
+        super().__init__()
+        cfg = self.config = config or AgentConfig()
+        if cfg.variant == "reinforce":
+            raise ValueError("variant 'reinforce' is drive.agent.ReinforceAgent, not SACAgent")
+        low = torch.as_tensor(np.asarray(action_low, np.float32))
+        high = torch.as_tensor(np.asarray(action_high, np.float32))
+        self.register_buffer("action_scale", (high - low) / 2)
+        self.register_buffer("action_bias", (high + low) / 2)
+        self.obs_dim, self.action_dim = obs_dim, len(low)
+        if cfg.layout == "drive" and self.action_dim != 3:
+            raise ValueError(f"the drive layout needs 3 actions [score, x, y], got {self.action_dim}")
+        uses_encoder = cfg.variant == "sac_rae"
+        self.encoder = StateEncoder(obs_dim, cfg.latent_dim) if uses_encoder else None
+        self.decoder = StateDecoder(cfg.latent_dim, obs_dim) if uses_encoder else None
+        head_inputs = self._head_input_dims()
+        if cfg.layout == "drive":
+            self.heads = nn.ModuleList([GaussianHead(head_inputs[0], 1, cfg.hidden_size, cfg.recurrent),
+                                        GaussianHead(head_inputs[1], 2, cfg.hidden_size, False)])
+        else:
+            self.heads = nn.ModuleList([GaussianHead(head_inputs[0], self.action_dim, cfg.hidden_size, False)])
+        self.has_critic = cfg.variant != "sl"
+        critic_input = cfg.latent_dim if uses_encoder else obs_dim
+        self.critic = TwinQ(critic_input, self.action_dim, cfg.hidden_size) if self.has_critic else None
+        init_weights_(self)
+        if self.has_critic:
+            # Target networks start as exact copies and follow by Polyak averaging (rate tau).
+            self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+            self.encoder_target = copy.deepcopy(self.encoder).requires_grad_(False) if uses_encoder else None
+        # The temperature starts at its configured value (the reference starts log alpha at 0: alpha = 1, B4).
+        self.log_alpha = nn.Parameter(torch.tensor(math.log(cfg.alpha)))
+        self.target_entropy = -float(self.action_dim) if cfg.target_entropy is None else cfg.target_entropy
+        self.updates = 0
+        self.to(device)
+        self._make_optimizers()
+
+    # -- construction ---------------------------------------------------------------------------------------
+
+    def _head_input_dims(self) -> list[int]:
+        cfg, d = self.config, self.obs_dim
+        if cfg.variant == "sac_rae":
+            return [cfg.latent_dim, cfg.latent_dim]
+        if cfg.layout == "drive":  # sac_mlp / sl: the accident head reads the max half, the fixation head the avg
+            return [d // 2, d - d // 2]
+        return [d]
+
+    def _make_optimizers(self) -> None:
+        cfg = self.config
+        self.policy_optim = torch.optim.Adam(self.heads.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+        if self.has_critic:
+            # The critic's loss also trains the shared encoder (its TD gradient is what shapes the latent).
+            critic_params = list(self.critic.parameters()) + (list(self.encoder.parameters()) if self.encoder else [])
+            self.critic_optim = torch.optim.Adam(critic_params, lr=cfg.lr)
+            self.alpha_optim = torch.optim.Adam([self.log_alpha], lr=cfg.lr_alpha)
+        if self.encoder is not None:
+            # RAE: reconstruction trains encoder and decoder; weight decay on the decoder only (Eq. 14).
+            self.ae_optim = torch.optim.Adam([{"params": self.encoder.parameters()},
+                                              {"params": self.decoder.parameters(), "weight_decay": cfg.weight_decay}],
+                                             lr=cfg.lr)
+
+    @property
+    def device(self) -> torch.device:
+        return self.log_alpha.device
+
+    @property
+    def alpha(self) -> float:
+        """The temperature, never below its floor alpha_0."""
+        if not self.has_critic:
+            return 0.0
+        return max(float(self.log_alpha.detach().exp()), self.config.alpha_min)
+
+    @property
+    def recurrent(self) -> bool:
+        return self.heads[0].recurrent
+
+    def initial_hidden(self, batch: int) -> Hidden:
+        """Zero recurrent state for ``batch`` new episodes (None when no head is recurrent)."""
+        return self.heads[0].initial_hidden(batch, self.device)
+
+    # -- the policy -----------------------------------------------------------------------------------------
+
+    def _head_inputs(self, state: torch.Tensor) -> list[torch.Tensor]:
+        if self.encoder is not None:
+            latent = self.encoder(state).detach()  # SAC-AE: the actor reads the shared latent but never trains it
+            return [latent] * len(self.heads)
+        if self.config.layout == "drive":
+            half = self.obs_dim // 2
+            return [state[:, :half], state[:, half:]]
+        return [state]
+
+    def policy(self, state: torch.Tensor, hidden: Hidden = None, deterministic: bool = False):
+        """Actions in (-1, 1) (B, A), their log-probability (B, 1), the deterministic actions, the new hidden."""
+        actions, means, log_prob, new_hidden = [], [], 0.0, None
+        for i, (head, x) in enumerate(zip(self.heads, self._head_inputs(state), strict=True)):
+            action, lp, mean, h = head.sample(x, hidden if i == 0 else None, deterministic)
+            actions.append(action)
+            means.append(mean)
+            log_prob = log_prob + lp
+            new_hidden = h if i == 0 else new_hidden
+        return torch.cat(actions, dim=1), log_prob, torch.cat(means, dim=1), new_hidden
+
+    @torch.no_grad()
+    def act(self, obs, hidden: Hidden = None, deterministic: bool = False) -> tuple[np.ndarray, Hidden]:
+        """Env actions (B, A) for observations (B, D), and the recurrent state to pass with the next call.
+
+        Training samples (``deterministic=False``); evaluation uses tanh(mean).
+        """
+        state = torch.as_tensor(np.asarray(obs), dtype=torch.float32, device=self.device).reshape(-1, self.obs_dim)
+        action, _, mean, new_hidden = self.policy(state, hidden, deterministic)
+        chosen = mean if deterministic else action
+        return (chosen * self.action_scale + self.action_bias).cpu().numpy(), new_hidden
+
+    def to_unit(self, env_action: torch.Tensor) -> torch.Tensor:
+        """Env actions -> the policy's (-1, 1) range (the buffer stores env actions)."""
+        return (env_action - self.action_bias) / self.action_scale
+
+    # -- updates --------------------------------------------------------------------------------------------
+
+    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
+        """One gradient step on a sampled batch; returns the losses and alpha (keys ``loss/*``, ``train/alpha``)."""
+        batch = {k: v.to(self.device) for k, v in batch.items()}
+        logs: dict[str, float] = {}
+        self.updates += 1
+        hidden = self._stored_hidden(batch)
+        if self.has_critic:
+            logs["loss/critic"] = self._update_critic(batch, hidden)
+        if not self.has_critic or self.updates % self.config.actor_update_interval == 0:
+            logs.update(self._update_actor(batch, hidden))
+        if self.has_critic and self.updates % self.config.target_update_interval == 0:
+            losses.soft_update(self.critic_target, self.critic, self.config.tau)
+            if self.encoder is not None:
+                losses.soft_update(self.encoder_target, self.encoder, self.config.tau)
+        if self.encoder is not None:
+            logs["loss/autoencoder"] = self._update_autoencoder(batch["obs"])
+        logs["train/alpha"] = self.alpha
+        return logs
+
+    def _stored_hidden(self, batch) -> Hidden:
+        # The recurrent state the policy saw *before* acting at s_t (B5 is fixed in the buffer).
+        if not self.recurrent:
+            return None
+        if "hidden_h" in batch:
+            return batch["hidden_h"], batch["hidden_c"]
+        return self.initial_hidden(len(batch["obs"]))
+
+    def _critic_input(self, state: torch.Tensor, target: bool = False) -> torch.Tensor:
+        encoder = self.encoder_target if target else self.encoder
+        return state if encoder is None else encoder(state)
+
+    def _update_critic(self, batch, hidden: Hidden) -> float:
+        cfg = self.config
+        with torch.no_grad():
+            next_hidden = None
+            if self.recurrent:  # the hidden state after s_t is the one the policy carries into s_{t+1}
+                next_hidden = self.heads[0](self._head_inputs(batch["obs"])[0], hidden)[2]
+            next_action, next_log_prob, _, _ = self.policy(batch["next_obs"], next_hidden)
+            next_q1, next_q2 = self.critic_target(self._critic_input(batch["next_obs"], target=True), next_action)
+            target = losses.td_target(batch["reward"][:, None], batch["terminated"][:, None], next_q1, next_q2,
+                                      next_log_prob, self.alpha, cfg.gamma)
+        q1, q2 = self.critic(self._critic_input(batch["obs"]), self.to_unit(batch["action"]))
+        loss = losses.critic_loss(q1, q2, target)
+        self.critic_optim.zero_grad(set_to_none=True)
+        loss.backward()
+        self.critic_optim.step()
+        return loss.item()
+
+    def _update_actor(self, batch, hidden: Hidden) -> dict[str, float]:
+        cfg, logs = self.config, {}
+        action, log_prob, mean, _ = self.policy(batch["obs"], hidden)
+        total = torch.zeros((), device=self.device)
+        if self.has_critic:
+            latent = self._critic_input(batch["obs"]).detach()  # the actor does not train the encoder
+            q1, q2 = self.critic(latent, action)
+            rl = losses.actor_loss(log_prob, q1, q2, self.alpha)
+            total = total + (rl if cfg.actor_rl_gradient else rl.detach())
+            logs["loss/actor"] = rl.item()
+        if cfg.layout == "drive" and "label" in batch:
+            score = (mean[:, 0] + 1) / 2  # the accident head's deterministic score
+            accident = losses.anticipation_loss(score, batch["label"], batch["time"], batch["toa"])
+            total = total + cfg.beta_accident * accident
+            logs["loss/accident"] = accident.item()
+            if cfg.use_fixation:
+                fixation = losses.fixation_loss(mean[:, 1:], batch["gt_fixation"], batch["gt_fixation_mask"])
+                total = total + cfg.beta_fixation * fixation
+                logs["loss/fixation"] = fixation.item()
+        logs["loss/policy_total"] = total.item()
+        if total.requires_grad:
+            self.policy_optim.zero_grad(set_to_none=True)
+            total.backward()
+            self.policy_optim.step()
+        if self.has_critic and cfg.automatic_entropy_tuning:
+            alpha_loss = losses.temperature_loss(self.log_alpha, log_prob, self.target_entropy)
+            self.alpha_optim.zero_grad(set_to_none=True)
+            alpha_loss.backward()
+            self.alpha_optim.step()
+            with torch.no_grad():  # alpha >= alpha_0: clamp log alpha itself so the floor also holds for Adam
+                self.log_alpha.clamp_(min=math.log(cfg.alpha_min))
+            logs["loss/alpha"] = alpha_loss.item()
+        return logs
+
+    def _update_autoencoder(self, state: torch.Tensor) -> float:
+        latent = self.encoder(state)
+        loss = losses.rae_loss(state, self.decoder(latent), latent, self.config.latent_lambda)
+        self.ae_optim.zero_grad(set_to_none=True)
+        loss.backward()
+        self.ae_optim.step()
+        return loss.item()
+
+    # -- checkpoints ----------------------------------------------------------------------------------------
+
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        names = ["policy_optim", "critic_optim", "alpha_optim", "ae_optim"]
+        return {n: getattr(self, n) for n in names if hasattr(self, n)}
+
+    def checkpoint(self) -> dict:
+        """Every network, target, optimizer, log alpha and the update counter (tensors and plain values)."""
+        return {"modules": self.state_dict(), "optimizers": {n: o.state_dict() for n, o in self.optimizers().items()},
+                "updates": self.updates}
+
+    def restore(self, payload: dict) -> None:
+        self.load_state_dict(payload["modules"])
+        for name, optimizer in self.optimizers().items():
+            optimizer.load_state_dict(payload["optimizers"][name])
+        self.updates = int(payload["updates"])
