@@ -17,7 +17,7 @@ import torch
 
 from ..data import Clip
 from ..vision.attention import AttentionObserver, to_tensor
-from .actions import action_to_fixation, action_to_score
+from .actions import action_to_fixation, action_to_score, fixation_to_action
 from .config import EnvConfig
 from .rewards import anticipation_reward, fixation_reward
 
@@ -185,8 +185,11 @@ class BatchDashCamEnv:
         return torch.stack([e.state for e in self.episodes]).cpu().numpy().astype(np.float32)
 
     def _info(self, score=None, fixation=None, rho=None, rewards=None) -> dict:
-        """Per-slot arrays describing the step just taken (score, fixation in pixels, rho, time) and the clip."""
+        """Per-slot arrays describing the step just taken (score, fixation in pixels, rho, time in seconds) and the
+        clip (label, toa as a step index and ``toa_time`` in seconds, -1 for negatives), with the ground-truth
+        fixation of the next frame in pixels and in action coordinates (what the fixation loss compares)."""
         episodes = self.episodes
+        gt = torch.stack([e.gt_fixations[min(e.t + 1, e.length - 1)] for e in episodes])  # where to look next
         info = {
             "video_id": [e.clip.video_id for e in episodes],
             "clip_index": np.array([e.index for e in episodes]),
@@ -194,8 +197,10 @@ class BatchDashCamEnv:
             "toa": np.array([e.toa for e in episodes]),
             "step": np.array([e.t for e in episodes]),
             "time": np.array([e.t / e.clip.fps for e in episodes], np.float32),
-            "gt_fixation": torch.stack([e.gt_fixations[min(e.t + 1, e.length - 1)] for e in episodes]).cpu().numpy(),
+            "gt_fixation": gt.cpu().numpy(),
+            "gt_fixation_action": fixation_to_action(gt, torch.stack([e.box for e in episodes])).cpu().numpy(),
             "gt_fixation_mask": torch.stack([e.gt_mask[min(e.t + 1, e.length - 1)] for e in episodes]).cpu().numpy(),
+            "toa_time": np.array([e.toa / e.clip.fps if e.toa >= 0 else -1.0 for e in episodes], np.float32),
         }
         if score is not None:
             info.update(score=score.cpu().numpy(), fixation=fixation.cpu().numpy(), rho=rho.cpu().numpy(),
