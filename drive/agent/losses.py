@@ -66,7 +66,9 @@ def rae_loss(state: torch.Tensor, reconstruction: torch.Tensor, latent: torch.Te
 @torch.no_grad()
 def soft_update(target: torch.nn.Module, source: torch.nn.Module, tau: float) -> None:
     """theta' <- (1 - tau) theta' + tau theta, for every parameter (buffers are copied)."""
-    for t, s in zip(target.parameters(), source.parameters(), strict=True):
-        t.lerp_(s, tau)
+    targets, sources = list(target.parameters()), list(source.parameters())
+    if len(targets) != len(sources):
+        raise ValueError(f"soft_update: {len(targets)} target parameters but {len(sources)} source parameters")
+    torch._foreach_lerp_(targets, sources, tau)  # one fused call instead of one per parameter
     for t, s in zip(target.buffers(), source.buffers(), strict=True):
         t.copy_(s)

@@ -58,16 +58,33 @@ class StateDecoder(nn.Module):
 
 
 class TwinQ(nn.Module):
-    """Clipped double-Q: two MLPs Q_j(x, a) -> (B, 1) on the same input x (the latent or the raw state)."""
+    """Clipped double-Q: two MLPs Q_j(x, a) -> (B, 1) on the same input x (the latent or the raw state).
+
+    The two networks are stored as one ensemble (weights stacked on a leading axis of 2) and evaluated with
+    batched matrix products, so both cost one call per layer: these networks are small enough that the number of
+    calls, not arithmetic, sets the update rate. Each member is initialised like an ``nn.Linear`` with
+    Xavier-uniform weights and zero bias.
+    """
 
     def __init__(self, input_dim: int, action_dim: int, hidden: int = 64):
         super().__init__()
-        self.q1 = mlp([input_dim + action_dim, hidden, hidden, 1])
-        self.q2 = mlp([input_dim + action_dim, hidden, hidden, 1])
+        sizes = [input_dim + action_dim, hidden, hidden, 1]
+        self.input_dim = input_dim + action_dim
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        for fan_in, fan_out in zip(sizes[:-1], sizes[1:], strict=True):
+            bound = math.sqrt(6.0 / (fan_in + fan_out))
+            self.weights.append(nn.Parameter(torch.empty(2, fan_in, fan_out).uniform_(-bound, bound)))
+            self.biases.append(nn.Parameter(torch.zeros(2, 1, fan_out)))
 
     def forward(self, x: torch.Tensor, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        xa = torch.cat([x, action], dim=1)
-        return self.q1(xa), self.q2(xa)
+        h = torch.cat([x, action], dim=1).expand(2, -1, -1)
+        last = len(self.weights) - 1
+        for k, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
+            h = torch.baddbmm(bias, h, weight)
+            if k < last:
+                h = F.relu(h)
+        return h[0], h[1]
 
 
 def tanh_gaussian_log_prob(u: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:

@@ -27,6 +27,11 @@ from .networks import GaussianHead, StateDecoder, StateEncoder, TwinQ, init_weig
 Hidden = tuple[torch.Tensor, torch.Tensor] | None
 
 
+def adam(params, lr: float, weight_decay: float = 0.0) -> torch.optim.Adam:
+    """Adam with the fused kernel (one call per step for all tensors; tiny networks are overhead-bound)."""
+    return torch.optim.Adam(params, lr=lr, weight_decay=weight_decay, fused=True)
+
+
 class SACAgent(nn.Module):
     """SAC with DRIVE's heads and auxiliary losses. ``update(batch) -> dict`` of the numbers to log."""
 
@@ -79,17 +84,16 @@ class SACAgent(nn.Module):
 
     def _make_optimizers(self) -> None:
         cfg = self.config
-        self.policy_optim = torch.optim.Adam(self.heads.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+        self.policy_optim = adam(self.heads.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
         if self.has_critic:
             # The critic's loss also trains the shared encoder (its TD gradient is what shapes the latent).
             critic_params = list(self.critic.parameters()) + (list(self.encoder.parameters()) if self.encoder else [])
-            self.critic_optim = torch.optim.Adam(critic_params, lr=cfg.lr)
-            self.alpha_optim = torch.optim.Adam([self.log_alpha], lr=cfg.lr_alpha)
+            self.critic_optim = adam(critic_params, lr=cfg.lr)
+            self.alpha_optim = adam([self.log_alpha], lr=cfg.lr_alpha)
         if self.encoder is not None:
             # RAE: reconstruction trains encoder and decoder; weight decay on the decoder only (Eq. 14).
-            self.ae_optim = torch.optim.Adam([{"params": self.encoder.parameters()},
-                                              {"params": self.decoder.parameters(), "weight_decay": cfg.weight_decay}],
-                                             lr=cfg.lr)
+            self.ae_optim = adam([{"params": self.encoder.parameters()},
+                                  {"params": self.decoder.parameters(), "weight_decay": cfg.weight_decay}], lr=cfg.lr)
 
     @property
     def device(self) -> torch.device:
@@ -203,7 +207,9 @@ class SACAgent(nn.Module):
         total = torch.zeros((), device=self.device)
         if self.has_critic:
             latent = self._critic_input(batch["obs"]).detach()  # the actor does not train the encoder
+            self.critic.requires_grad_(False)  # Q only passes the gradient on to the action here
             q1, q2 = self.critic(latent, action)
+            self.critic.requires_grad_(True)
             rl = losses.actor_loss(log_prob, q1, q2, self.alpha)
             total = total + (rl if cfg.actor_rl_gradient else rl.detach())
             logs["loss/actor"] = rl.item()
@@ -217,18 +223,24 @@ class SACAgent(nn.Module):
                 total = total + cfg.beta_fixation * fixation
                 logs["loss/fixation"] = fixation.item()
         logs["loss/policy_total"] = total.item()
-        if total.requires_grad:
-            self.policy_optim.zero_grad(set_to_none=True)
-            total.backward()
-            self.policy_optim.step()
-        if self.has_critic and cfg.automatic_entropy_tuning:
+        tune_alpha = self.has_critic and cfg.automatic_entropy_tuning
+        objective = total
+        if tune_alpha:
+            # The temperature loss shares no parameter with the policy loss (alpha enters it as a number), so
+            # one backward pass serves both optimizers.
             alpha_loss = losses.temperature_loss(self.log_alpha, log_prob, self.target_entropy)
+            objective = objective + alpha_loss
+            logs["loss/alpha"] = alpha_loss.item()
             self.alpha_optim.zero_grad(set_to_none=True)
-            alpha_loss.backward()
+        self.policy_optim.zero_grad(set_to_none=True)
+        if objective.requires_grad:
+            objective.backward()
+        if total.requires_grad:
+            self.policy_optim.step()
+        if tune_alpha:
             self.alpha_optim.step()
             with torch.no_grad():  # alpha >= alpha_0: clamp log alpha itself so the floor also holds for Adam
                 self.log_alpha.clamp_(min=math.log(cfg.alpha_min))
-            logs["loss/alpha"] = alpha_loss.item()
         return logs
 
     def _update_autoencoder(self, state: torch.Tensor) -> float:

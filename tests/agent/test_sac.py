@@ -55,7 +55,7 @@ def test_shapes_of_every_head():
     assert env_actions.shape == (B, 3) and np.abs(env_actions).max() < 1
     mlp_agent = agent(variant="sac_mlp")
     assert mlp_agent.heads[0].trunk[0].in_features == D // 2 and mlp_agent.heads[1].trunk[0].in_features == D // 2
-    assert mlp_agent.critic.q1[0].in_features == D + 3 and agent().critic.q1[0].in_features == 64 + 3
+    assert mlp_agent.critic.input_dim == D + 3 and agent().critic.input_dim == 64 + 3
 
 
 def test_tanh_gaussian_log_prob_matches_a_numerical_change_of_variables():
