@@ -4,7 +4,7 @@
 Rows: DRIVE's agent (sac_rae: shared RAE encoder, recurrent accident head, auxiliary losses), sac_mlp, the
 generic single-head SAC (the same network sizes as SB3's), and stable-baselines3's SAC when it is installed
 (``pip install stable-baselines3``; it is not a dependency). Each update includes sampling its batch from a
-replay buffer. Figures are medians over repeats; the ratio is of two figures from this run.
+replay buffer. Figures are medians over repeats taken in turn; the ratio is of two figures from this run.
 
     python scripts/benchmark_agent.py --updates 500 --repeats 5
 """
@@ -42,7 +42,8 @@ def filled_buffer(hidden_dim: int) -> ReplayBuffer:
     return buffer
 
 
-def ours(config: AgentConfig, updates: int, repeats: int) -> float:
+def ours(config: AgentConfig, updates: int):
+    """A function running ``updates`` updates of our agent (each sampling its batch)."""
     seed_everything(0)
     agent = SACAgent(STATE, -np.ones(ACTIONS), np.ones(ACTIONS), config)
     buffer = filled_buffer(config.hidden_size if agent.recurrent else 0)
@@ -51,7 +52,7 @@ def ours(config: AgentConfig, updates: int, repeats: int) -> float:
         for _ in range(updates):
             agent.update(buffer.sample(BATCH))
 
-    return updates / median_seconds(run, repeats)
+    return run
 
 
 class RandomEnv(gym.Env):
@@ -68,7 +69,8 @@ class RandomEnv(gym.Env):
         return self.observation_space.sample(), 0.0, False, False, {}
 
 
-def sb3(updates: int, repeats: int) -> float | None:
+def sb3(updates: int):
+    """The same for stable-baselines3's SAC with our network sizes, or None when it is not installed."""
     try:
         from stable_baselines3 import SAC
     except ImportError:
@@ -76,17 +78,21 @@ def sb3(updates: int, repeats: int) -> float | None:
     model = SAC("MlpPolicy", RandomEnv(), batch_size=BATCH, learning_starts=0, buffer_size=FILL, seed=0,
                 policy_kwargs={"net_arch": [HIDDEN, HIDDEN]}, device="cpu", verbose=0)
     model.learn(total_timesteps=FILL, log_interval=None)  # fills the buffer (with updates, untimed)
-    return updates / median_seconds(lambda: model.train(gradient_steps=updates, batch_size=BATCH), repeats)
+    return lambda: model.train(gradient_steps=updates, batch_size=BATCH)
 
 
-def median_seconds(fn, repeats: int) -> float:
-    fn()  # warm-up
-    times = []
+def interleaved_medians(runners: dict, repeats: int) -> dict[str, float]:
+    """Median seconds of each runner, taking the repeats in turn (A, B, C, A, B, C, ...) so that the machine's
+    load drifts over all of them alike."""
+    for run in runners.values():
+        run()  # warm-up
+    times: dict[str, list[float]] = {name: [] for name in runners}
     for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+        for name, run in runners.items():
+            start = time.perf_counter()
+            run()
+            times[name].append(time.perf_counter() - start)
+    return {name: statistics.median(t) for name, t in times.items()}
 
 
 def main() -> None:
@@ -96,15 +102,17 @@ def main() -> None:
     parser.add_argument("--out", default="outputs/benchmarks/agent.json")
     args = parser.parse_args()
     every_step = {"actor_update_interval": 1, "target_update_interval": 1}
-    rows = {
-        "drive sac_rae (DRIVE config)": ours(AgentConfig(), args.updates, args.repeats),
-        "drive sac_mlp (DRIVE config)": ours(AgentConfig(variant="sac_mlp"), args.updates, args.repeats),
+    runners = {
+        "drive sac_rae (DRIVE config)": ours(AgentConfig(), args.updates),
+        "drive sac_mlp (DRIVE config)": ours(AgentConfig(variant="sac_mlp"), args.updates),
         "drive generic SAC (SB3-equivalent)": ours(AgentConfig(variant="sac_mlp", layout="single", recurrent=False,
-                                                               **every_step), args.updates, args.repeats),
+                                                               **every_step), args.updates),
     }
-    reference = sb3(args.updates, args.repeats)
-    if reference is not None:
-        rows["stable-baselines3 SAC"] = reference
+    baseline = sb3(args.updates)
+    if baseline is not None:
+        runners["stable-baselines3 SAC"] = baseline
+    rows = {name: args.updates / seconds for name, seconds in interleaved_medians(runners, args.repeats).items()}
+    reference = rows.get("stable-baselines3 SAC")
     print(f"updates/s, state {STATE}, batch {BATCH}, hidden {HIDDEN}, {torch.get_num_threads()} threads")
     for name, value in rows.items():
         ratio = f"  ({value / reference:.2f}x SB3)" if reference else ""
