@@ -30,10 +30,16 @@ def start(env: BatchDashCamEnv, agent, seed: int | None = None) -> Rollout:
 
 
 def collect_step(env: BatchDashCamEnv, agent, buffer: ReplayBuffer, rollout: Rollout,
-                 deterministic: bool = False) -> tuple[Rollout, dict]:
-    """Act in every slot, step the env, store the B transitions; return the new rollout state and the step info."""
+                 deterministic: bool = False, random_actions: bool = False) -> tuple[Rollout, dict]:
+    """Act in every slot, step the env, store the B transitions; return the new rollout state and the step info.
+
+    ``random_actions`` explores uniformly (the warm-up before learning); the recurrent state still follows the
+    policy, so the stored states are those the policy would have carried.
+    """
     seen = rollout.hidden  # the state the policy sees before acting
     action, new_hidden = agent.act(rollout.obs, seen, deterministic)
+    if random_actions:
+        action = (torch.rand(action.shape) * 2 - 1).numpy()  # seeded by seed_everything
     next_obs, reward, terminated, truncated, info = env.step(action)
     done = terminated | truncated
     final_obs = np.where(info["_final_obs"][:, None], info["final_obs"], next_obs)

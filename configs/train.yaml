@@ -1,0 +1,41 @@
+# drive-train: saliency network (pretrained first unless saliency.checkpoint is set) -> RL training ->
+# validation every epoch -> best checkpoint on validation -> one test evaluation -> results.{json,md}.
+#   drive-train                                    # DRIVE's sac_rae on the synthetic `small` data
+#   drive-train agent=sl train.epochs=5 seed=1
+#   drive-train data=dada_small saliency=mlnet saliency.checkpoint=/path/mlnet.pt env=reference
+defaults:
+  - data: synthetic_small
+  - saliency: light
+  - env: default
+  - agent: sac_rae
+  - _self_
+
+seed: 0
+device: auto
+deterministic: true
+
+pretrain:              # saliency pretraining when saliency.checkpoint is null
+  epochs: 2
+  max_clips: null
+  loss: kld_cc
+
+train:
+  epochs: 3
+  env_batch: 4
+  start_steps: 256
+  eval_batch: 8
+  max_train_clips: null
+  max_val_clips: null
+  max_test_clips: null
+  protocol: corrected
+  select_metric: auc_video
+  keep_checkpoints: 3
+
+hydra:
+  run:
+    dir: outputs/train/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: multirun/train/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.override_dirname}
+  job:
+    chdir: false

@@ -1,0 +1,42 @@
+"""``drive-train``: RL training with validation, the best checkpoint chosen on validation, a test evaluation
+(Hydra app, ``configs/train.yaml``)."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+from torch.utils.tensorboard import SummaryWriter
+
+from ..training.rl import TrainConfig, train
+
+CONFIGS = str(Path(__file__).resolve().parents[2] / "configs")
+
+
+def to_config(cfg: DictConfig) -> TrainConfig:
+    """The composed config as the typed schema; an unknown key anywhere is an error naming it."""
+    return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(TrainConfig), cfg))
+
+
+@hydra.main(version_base="1.3", config_path=CONFIGS, config_name="train")
+def run(cfg: DictConfig) -> float:
+    logging.getLogger("drive").setLevel(logging.INFO)
+    config = to_config(cfg)
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    with SummaryWriter(run_dir / "tb") as writer:
+        summary = train(config, run_dir, writer)
+    print((run_dir / "results.md").read_text())
+    print(f"results: {run_dir / 'results.json'}; checkpoints: {run_dir / 'checkpoints'}")
+    value = summary["val"].get(config.train.select_metric)
+    return float("nan") if value is None else float(value)
+
+
+def main() -> None:
+    run()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,64 @@
+"""drive-train end to end on the tiny synthetic preset: learning happens, validation picks the checkpoint,
+results are written, and the checkpoint loads."""
+
+import json
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_dir
+
+from drive.agent import AgentConfig
+from drive.cli.train import CONFIGS, to_config
+from drive.data.synthetic import generate_dataset
+from drive.data.synthetic.pipeline import load_preset
+from drive.training.checkpoints import load_checkpoint
+from drive.training.rl import LoopConfig, SaliencyStage, TrainConfig, train
+from drive.training.saliency import DataConfig
+
+
+@pytest.fixture(scope="module")
+def tiny_root(tmp_path_factory):
+    out = tmp_path_factory.mktemp("tiny")
+    generate_dataset(load_preset("tiny", formats=["dada_small"]), out)
+    return out / "dada_small"
+
+
+def config(root, **agent) -> TrainConfig:
+    return TrainConfig(
+        data=DataConfig(root=str(root), frame_interval=2, synthetic_preset=None),
+        pretrain=SaliencyStage(epochs=1),
+        agent=AgentConfig(batch_size=32, updates_per_step=2, replay_size=5000, **agent),
+        train=LoopConfig(epochs=2, env_batch=2, start_steps=32, eval_batch=4),
+    )
+
+
+def test_sac_training_end_to_end(tiny_root, tmp_path):
+    summary = train(config(tiny_root), tmp_path)
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert results["best_epoch"] in (1, 2) and results["protocol"] == "corrected"
+    assert "auc_video" in results["test"] and "auc_video" in results["val"]
+    assert [h["epoch"] for h in summary["history"]] == [1, 2] and summary["history"][-1]["updates"] > 0
+    assert "| metric | validation | test |" in (tmp_path / "results.md").read_text()
+    payload = load_checkpoint(tmp_path / "checkpoints" / "best.pt")
+    assert payload["kind"] == "agent" and {"agent", "config", "rng", "code_version"} <= set(payload)
+    dump = np.load(tmp_path / "test_scores.npz")
+    assert dump["scores"].shape[0] == 4 and set(dump["labels"].tolist()) == {0, 1}  # every test clip scored
+    assert (tmp_path / "saliency" / "checkpoints" / "best.pt").is_file()  # pretrained first
+
+
+def test_reinforce_and_sl_variants_train(tiny_root, tmp_path):
+    for variant in ("reinforce", "sl"):
+        summary = train(config(tiny_root, variant=variant), tmp_path / variant)
+        assert np.isfinite(summary["history"][-1]["train_reward"])
+        assert summary["history"][-1]["updates"] > 0
+
+
+def test_train_config_composes_for_every_agent_and_rejects_typos():
+    with initialize_config_dir(config_dir=CONFIGS, version_base="1.3"):
+        for agent in ("sac_rae", "sac_mlp", "sl", "reinforce", "no_fixation"):
+            cfg = to_config(compose("train", overrides=[f"agent={agent}"]))
+            assert cfg.agent.variant in ("sac_rae", "sac_mlp", "sl", "reinforce")
+        cfg = to_config(compose("train", overrides=["env=reference", "data=dada_small", "saliency=mlnet"]))
+        assert cfg.env.negative_reward == "reference" and cfg.data.size == [480, 640]
+        with pytest.raises(Exception, match="epoch"):
+            compose("train", overrides=["train.epoch=3"])
