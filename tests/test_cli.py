@@ -6,12 +6,15 @@ from drive.cli.data import main as data_main
 from drive.cli.demo import main as demo_main
 
 
-def test_demo_generates_validates_and_summarises(tmp_path, capsys):
-    out = tmp_path / "demo"
-    assert demo_main(["--preset", "tiny", "--out", str(out), "--workers", "1"]) == 0
+def test_demo_generates_validates_trains_and_evaluates(tmp_path, capsys):
+    out, run = tmp_path / "demo", tmp_path / "run"
+    assert demo_main(["--preset", "tiny", "--out", str(out), "--run-dir", str(run), "--workers", "1"]) == 0
     text = capsys.readouterr().out
     assert text.count("check:      clean") == 3  # dada_small, dada2000, dad
     assert "dada_small/training (as read, every 5 frames)" in text
+    assert "| metric | validation | test |" in text and "| auc_video |" in text
+    results = json.loads((run / "results.json").read_text())
+    assert results["test"]["n_videos"] == 4 and results["history"][-1]["updates"] > 0
     meta = json.loads((out / "synth.json").read_text())
     assert meta["summary"]["layouts"]["dad"]["training"] == {"positives": 2, "negatives": 2, "frames": 400,
                                                             "list_rows": None}

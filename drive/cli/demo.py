@@ -1,38 +1,51 @@
 """``drive-demo``: the README's main job on the embedded synthetic default.
 
-For now: generate the ``small`` synthetic dataset, validate it, and summarise each split as the readers see
-it. Training and evaluation join this job as they land.
+Generate the ``small`` synthetic dataset and validate it, then train DRIVE's agent briefly on it (the saliency
+network is pretrained first), evaluate the checkpoint chosen on validation on the test split, and print the
+metric table. About a minute and a half on a 2-core laptop CPU.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
+from pathlib import Path
 
 from ..data import open_dataset
 from ..data.summary import format_summary, summarize
 from ..data.synthetic.pipeline import load_preset, synthesize
 from ..seeding import seed_everything
+from ..training.rl import TrainConfig, train
+from ..training.saliency import DataConfig
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="drive-demo", description=__doc__)
     parser.add_argument("--preset", default="small", help="synthetic preset (configs/synth/<preset>.yaml)")
     parser.add_argument("--out", default=None, help="dataset root (default: data/synthetic/<preset>)")
+    parser.add_argument("--run-dir", default=None, help="training run folder (default: outputs/demo/<preset>)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args(argv)
+    started = time.perf_counter()
     seed_everything(args.seed)
     cfg = load_preset(args.preset, seed=args.seed)
-    out = args.out or f"data/synthetic/{cfg.name}"
+    out = Path(args.out or f"data/synthetic/{cfg.name}")
     if synthesize(cfg, out, workers=args.workers):
         return 1
-    for layout in cfg.formats:
-        splits = ["training", "testing"] if layout == "dad" else list(cfg.dada_small.splits)
-        for split in splits:
-            dataset = open_dataset(f"{out}/{layout}", layout, split, frame_interval=5 if layout != "dad" else 1)
-            print(format_summary(f"{layout}/{split} (as read, every {dataset.frame_interval} frames)",
-                                 summarize(dataset)))
+    if "dada_small" not in cfg.formats:
+        print("the demo trains on the dada_small layout; this preset does not write it", file=sys.stderr)
+        return 1
+    for split in cfg.dada_small.splits:
+        dataset = open_dataset(out / "dada_small", "dada_small", split, frame_interval=5)
+        print(format_summary(f"dada_small/{split} (as read, every 5 frames)", summarize(dataset)))
+    run_dir = Path(args.run_dir or f"outputs/demo/{cfg.name}")
+    train_cfg = TrainConfig(data=DataConfig(root=str(out / "dada_small"), synthetic_preset=None), seed=args.seed)
+    print(f"training DRIVE's agent ({train_cfg.agent.variant}) for {train_cfg.train.epochs} epochs in {run_dir}")
+    train(train_cfg, run_dir)
+    print((run_dir / "results.md").read_text())
+    print(f"done in {time.perf_counter() - started:.0f} s; results in {run_dir / 'results.json'}")
     return 0
 
 

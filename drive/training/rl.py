@@ -49,7 +49,8 @@ class LoopConfig:
     env_batch: int = 4
     """Clips stepped together by the batched environment."""
     start_steps: int = 256
-    """Transitions collected with uniformly random actions before the first update."""
+    """Transitions collected with uniformly random actions before the first update (at most half of the first
+    epoch's, so that learning starts in it)."""
     eval_batch: int = 8
     max_train_clips: int | None = None
     max_val_clips: int | None = None
@@ -158,10 +159,12 @@ def train(cfg: TrainConfig, run_dir: str | Path, writer=None) -> dict:
                               generator=torch.Generator(device=cfg.agent.buffer_device).manual_seed(cfg.seed))
     rollout = start(env, agent, seed=cfg.seed) if buffer is not None else None
     transitions = 0
+    # Learning starts within the first epoch even on a tiny dataset: at most half its transitions are random.
+    warmup = min(cfg.train.start_steps, steps_per_epoch * cfg.train.env_batch // 2)
     for epoch in tqdm(range(1, cfg.train.epochs + 1), desc="epochs", unit="epoch"):
         if buffer is not None:
             rollout, transitions, rewards = _sac_epoch(cfg, env, agent, buffer, rollout, transitions,
-                                                       steps_per_epoch, writer)
+                                                       steps_per_epoch, warmup, writer)
         else:
             rewards = _reinforce_epoch(cfg, env, agent, splits["train"], writer)
         val, _ = score(agent, splits["val"], observer, cfg)
@@ -213,10 +216,10 @@ def save_scores(path: Path, played: dict) -> None:
     tmp.replace(path)
 
 
-def _sac_epoch(cfg, env, agent, buffer, rollout, transitions, steps, writer):
+def _sac_epoch(cfg, env, agent, buffer, rollout, transitions, steps, warmup, writer):
     rewards = []
     for _ in tqdm(range(steps), desc="steps", unit="step", leave=False):
-        explore = transitions < cfg.train.start_steps
+        explore = transitions < warmup
         rollout, info = collect_step(env, agent, buffer, rollout, random_actions=explore)
         transitions += env.batch_size
         rewards.append(float(np.mean(info["reward_anticipation"]) + np.mean(info["reward_fixation"])))
