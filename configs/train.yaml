@@ -2,13 +2,15 @@
 # validation every epoch -> best checkpoint on validation -> one test evaluation -> results.{json,md}.
 #   drive-train                                    # DRIVE's sac_rae on the synthetic `small` data
 #   drive-train agent=sl train.epochs=5 seed=1
-#   drive-train data=dada_small saliency=mlnet saliency.checkpoint=/path/mlnet.pt env=reference
+#   drive-train experiment=sac_ae_mlnet saliency.checkpoint=/path/mlnet.pt
+#   drive-train -m seed=0,1,2 agent=sac_rae,sl          # a sweep; then scripts/aggregate_runs.py multirun/...
 defaults:
   - data: synthetic_small
   - saliency: light
   - env: default
   - agent: sac_rae
   - _self_
+  - experiment: null   # experiment/*.yaml presets override the groups above
 
 seed: 0
 device: auto

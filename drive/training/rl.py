@@ -226,6 +226,7 @@ def _sac_epoch(cfg, env, agent, buffer, rollout, transitions, steps, warmup, wri
         if not explore and len(buffer) >= cfg.agent.batch_size:
             for _ in range(cfg.agent.updates_per_step):
                 logs = agent.update(buffer.sample(cfg.agent.batch_size))
+                check_finite(logs, agent.updates)
             if writer is not None and agent.updates % 20 == 0:
                 for key, value in logs.items():
                     writer.add_scalar(key, value, agent.updates)
@@ -252,11 +253,20 @@ def _reinforce_epoch(cfg, env, agent, dataset, writer) -> float:
                 episode[key].append(value)
             obs = next_obs
         logs = agent.update({k: np.stack(v) for k, v in episode.items()})
+        check_finite(logs, agent.updates)
         returns.append(logs["train/return"])
         if writer is not None:
             for key, value in logs.items():
                 writer.add_scalar(key, value, agent.updates)
     return float(np.mean(returns)) if returns else float("nan")
+
+
+def check_finite(logs: dict[str, float], update: int) -> None:
+    """Stop the run on a NaN or infinite loss; the checkpoints already written are the last good ones."""
+    bad = {k: v for k, v in logs.items() if not math.isfinite(v)}
+    if bad:
+        raise FloatingPointError(f"update {update}: non-finite {bad}; stopping. The last good checkpoint is the "
+                                 "newest agent_epoch_*.pt in the run's checkpoints/ folder")
 
 
 def _log(writer, section: str, metrics: dict, step: int) -> None:

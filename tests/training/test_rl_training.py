@@ -2,6 +2,7 @@
 results are written, and the checkpoint loads."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -62,3 +63,43 @@ def test_train_config_composes_for_every_agent_and_rejects_typos():
         assert cfg.env.negative_reward == "reference" and cfg.data.size == [480, 640]
         with pytest.raises(Exception, match="epoch"):
             compose("train", overrides=["train.epoch=3"])
+
+
+def test_a_non_finite_loss_stops_with_a_clear_message():
+    from drive.training.rl import check_finite
+
+    check_finite({"loss/critic": 1.0}, 3)
+    with pytest.raises(FloatingPointError, match="update 7: non-finite .*loss/critic.*last good checkpoint"):
+        check_finite({"loss/critic": float("nan"), "loss/actor": 0.5}, 7)
+
+
+def test_experiment_presets_compose():
+    with initialize_config_dir(config_dir=CONFIGS, version_base="1.3"):
+        cfg = to_config(compose("train", overrides=["experiment=sac_ae_mlnet"]))
+        assert (cfg.saliency.name, cfg.env.fusion, cfg.env.rho, cfg.train.env_batch) == ("mlnet", "static", 0.97, 5)
+        assert cfg.data.transform == "letterbox" and cfg.data.data_aug
+        cfg = to_config(compose("train", overrides=["experiment=reference_quirks"]))
+        assert not cfg.agent.actor_rl_gradient and cfg.train.protocol == "drive2021"
+        assert cfg.env.negative_reward == "reference"
+        for name in ("sac_mlnet", "sac_ae_mlnet_sl", "reinforce_mlnet", "ablation_no_rae", "ablation_no_fixation",
+                     "ablation_static_fusion", "ablation_bottom_up"):
+            to_config(compose("train", overrides=[f"experiment={name}"]))
+
+
+def test_sweep_and_aggregate(tiny_root, tmp_path):
+    import subprocess
+    import sys
+
+    sweep = tmp_path / "sweep"
+    command = [sys.executable, "-m", "drive.cli.train", "-m", "seed=0,1", f"data.root={tiny_root}",
+               "data.synthetic_preset=null", "data.frame_interval=3", "pretrain.epochs=1", "train.epochs=1",
+               "train.env_batch=2", "agent.batch_size=16", "agent.updates_per_step=1", "agent.replay_size=2000",
+               f"hydra.sweep.dir={sweep}"]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert len(list(sweep.rglob("results.json"))) == 2
+    script = Path(__file__).resolve().parents[2] / "scripts" / "aggregate_runs.py"
+    report = subprocess.run([sys.executable, str(script), str(sweep)], capture_output=True,
+                            text=True, timeout=60)
+    assert report.returncode == 0, report.stderr
+    assert "(2 runs)" in report.stdout and "auc_video" in report.stdout and "95% CI" in report.stdout
