@@ -12,7 +12,8 @@ from ..vision.attention import AttentionObserver
 
 # A policy maps (obs (B, D), recurrent state) to (actions (B, 3) in [-1, 1], new recurrent state).
 Policy = Callable[[np.ndarray, object], tuple[np.ndarray, object]]
-KEYS = ("scores", "fixations", "gt_fixations", "gt_fixation_mask", "rewards", "labels", "toas", "fps", "video_ids")
+KEYS = ("scores", "fixations", "gt_fixations", "gt_fixation_mask", "rewards", "labels", "toas", "fps", "video_ids",
+        "risk")
 
 
 def play_dataset(policy: Policy, initial_hidden: Callable[[int], object], dataset: Sequence[Clip],
@@ -22,7 +23,8 @@ def play_dataset(policy: Policy, initial_hidden: Callable[[int], object], datase
     Returns ``scores`` (list of (T_i,) arrays in [0, 1]), ``fixations`` and ``gt_fixations`` (lists of (T_i, 2)
     pixels; the ground truth is the next frame's, as the fixation reward uses), ``gt_fixation_mask``, ``rewards``,
     and ``labels`` (N,), ``toas`` (N,) step indices (-1 for negatives), ``fps`` (N,), ``video_ids``. Every clip
-    is played exactly once, in dataset order: no clip is dropped for an incomplete last batch (B26).
+    is played exactly once, in dataset order: no clip is dropped for an incomplete last batch (B26). ``risk``
+    holds each clip's ground-truth time to collision per step (synthetic data) or None.
     """
     out: dict[str, list] = {k: [] for k in KEYS}
     for first in range(0, len(dataset), batch_size):
@@ -60,3 +62,4 @@ def _play(policy, initial_hidden, env: BatchDashCamEnv, indices: list[int], out:
         out["toas"].append(episode.toa)
         out["fps"].append(episode.clip.fps)
         out["video_ids"].append(episode.clip.video_id)
+        out["risk"].append(episode.clip.risk)  # synthetic ground-truth time to collision, or None

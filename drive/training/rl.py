@@ -198,7 +198,8 @@ def train(cfg: TrainConfig, run_dir: str | Path, writer=None) -> dict:
 
 def save_scores(path: Path, played: dict) -> None:
     """A score dump: ``scores`` (N, T_max) padded with NaN, ``lengths`` (N,), ``labels``, ``toas`` (steps),
-    ``fps``, ``video_ids``, and fixations (N, T_max, 2) with their ground truth and mask (no pickled objects)."""
+    ``fps``, ``video_ids``, fixations (N, T_max, 2) with their ground truth and mask, and ``risk`` (N, T_max)
+    seconds to collision when every clip has it (synthetic data). No pickled objects."""
     lengths = np.array([len(s) for s in played["scores"]])
     width = int(lengths.max())
 
@@ -212,7 +213,8 @@ def save_scores(path: Path, played: dict) -> None:
     np.savez(tmp, scores=pad(played["scores"], np.nan), lengths=lengths, labels=played["labels"],
              toas=played["toas"], fps=played["fps"], video_ids=np.array(played["video_ids"], dtype=str),
              fixations=pad(played["fixations"], np.nan, (2,)), gt_fixations=pad(played["gt_fixations"], np.nan, (2,)),
-             gt_fixation_mask=pad(played["gt_fixation_mask"], False))
+             gt_fixation_mask=pad(played["gt_fixation_mask"], False),
+             **({"risk": pad(played["risk"], np.inf)} if all(r is not None for r in played["risk"]) else {}))
     tmp.replace(path)
 
 

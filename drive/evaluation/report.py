@@ -1,0 +1,153 @@
+"""Evaluating a score dump under several protocols, with baselines, a markdown table and plots.
+
+A score dump (``test_scores.npz`` of ``drive-train``) holds ``scores`` (N, T_max) padded with NaN, ``lengths``,
+``labels``, ``toas`` (step indices, -1 for negatives), ``fps``, ``video_ids`` and optionally fixations and
+``risk`` (synthetic time to collision, seconds). Baselines go through the same path:
+``random`` (uniform scores, seeded), ``all_positive`` (1 everywhere), ``all_negative`` (0 everywhere) and, when
+the dump has the risk signal, ``oracle`` (score = exp(-TTC / 1 s): 1 at a collision, 0 with nothing on course).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .protocols import evaluate
+
+BASELINES = ("random", "all_positive", "all_negative", "oracle")
+ORACLE_TIME_SCALE = 1.0  # seconds
+
+
+def load_dump(path: str | Path) -> dict:
+    """A score dump as per-clip lists (scores, fixations) and per-clip arrays; raises on a malformed file."""
+    path = Path(path)
+    with np.load(path, allow_pickle=False) as data:
+        missing = {"scores", "lengths", "labels", "toas", "fps"} - set(data.files)
+        if missing:
+            raise ValueError(f"{path}: not a score dump (missing {sorted(missing)})")
+        raw = {k: data[k] for k in data.files}
+    lengths = raw["lengths"].astype(int)
+    clip = {key: [raw[key][i, :n] for i, n in enumerate(lengths)]
+            for key in ("scores", "fixations", "gt_fixations", "gt_fixation_mask", "risk") if key in raw}
+    dump = {"labels": raw["labels"], "toas": raw["toas"], "fps": raw["fps"], "lengths": lengths,
+            "video_ids": raw.get("video_ids", np.arange(len(lengths)).astype(str)), **clip}
+    return dump
+
+
+def baseline_scores(name: str, dump: dict, seed: int = 0) -> list[np.ndarray]:
+    rng = np.random.default_rng(seed)
+    lengths = dump["lengths"]
+    if name == "random":
+        return [rng.random(n) for n in lengths]
+    if name == "all_positive":
+        return [np.ones(n) for n in lengths]
+    if name == "all_negative":
+        return [np.zeros(n) for n in lengths]
+    if name == "oracle":
+        if "risk" not in dump:
+            raise ValueError("the oracle baseline needs the dump's risk signal (synthetic data only)")
+        return [np.exp(-np.asarray(r, float) / ORACLE_TIME_SCALE) for r in dump["risk"]]
+    raise ValueError(f"unknown baseline {name!r}; choose from {BASELINES}")
+
+
+def evaluate_dump(dump: dict, protocols: list[str], baselines: list[str] = (), bootstrap: int = 0,
+                  seed: int = 0) -> dict[str, dict[str, dict]]:
+    """{system: {protocol: metrics}} for the dump's scores ("model") and each baseline that applies."""
+    systems = {"model": dump["scores"]}
+    for name in baselines:
+        if name == "oracle" and "risk" not in dump:
+            continue
+        systems[name] = baseline_scores(name, dump, seed)
+    fixation_args = {k: dump[k] for k in ("fixations", "gt_fixations", "gt_fixation_mask") if k in dump}
+    results: dict[str, dict[str, dict]] = {}
+    for system, scores in systems.items():
+        results[system] = {}
+        for protocol in protocols:
+            extra = fixation_args if system == "model" else {}
+            results[system][protocol] = evaluate(scores, dump["labels"], dump["toas"], dump["fps"],
+                                                 protocol=protocol, bootstrap=bootstrap, seed=seed, **extra)
+    return results
+
+
+def markdown(results: dict[str, dict[str, dict]]) -> str:
+    """One table per protocol: a row per metric, a column per system."""
+    blocks = []
+    systems = list(results)
+    for protocol in next(iter(results.values())):
+        keys = [k for k, v in results["model"][protocol].items() if isinstance(v, float) and "_ci_" not in k]
+        lines = [f"### `{protocol}`", "", "| metric | " + " | ".join(systems) + " |",
+                 "|---|" + "---|" * len(systems)]
+        for key in keys:
+            cells = []
+            for system in systems:
+                value = results[system][protocol].get(key)
+                cells.append("" if value is None else f"{value:.4g}")
+            lines.append(f"| {key} | " + " | ".join(cells) + " |")
+        blocks.append("\n".join(lines))
+    return "\n\n".join(blocks) + "\n"
+
+
+def plots(dump: dict, out_dir: str | Path) -> list[Path]:
+    """Precision-recall and ROC (video level, max score before the accident), lead time against recall, and
+    per-video score curves with the accident marked. PNG files; returns their paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from sklearn.metrics import precision_recall_curve, roc_curve
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    labels, toas = dump["labels"], dump["toas"]
+    fps = np.broadcast_to(dump["fps"], labels.shape)
+    video = np.array([s[:t].max() if lab and t > 0 else (0.0 if lab else s.max())
+                      for s, lab, t in zip(dump["scores"], labels, toas, strict=True)])
+    paths = []
+    figure, axes = plt.subplots(1, 3, figsize=(13, 4))
+    precision, recall, _ = precision_recall_curve(labels, video)
+    axes[0].plot(recall, precision)
+    axes[0].set(xlabel="recall", ylabel="precision", title="precision-recall (videos)")
+    fpr, tpr, _ = roc_curve(labels, video)
+    axes[1].plot(fpr, tpr)
+    axes[1].plot([0, 1], [0, 1], "k:")
+    axes[1].set(xlabel="false positive rate", ylabel="true positive rate", title="ROC (videos)")
+    thresholds = np.linspace(0, 1, 101)[1:]
+    lead, rec = [], []
+    positives = [(s, t, f) for s, lab, t, f in zip(dump["scores"], labels, toas, fps, strict=True) if lab]
+    for th in thresholds:
+        times = []
+        for s, t, f in positives:
+            hits = np.flatnonzero(s[:t] >= th)
+            times.append((t - hits[0]) / f if len(hits) else 0.0)
+        lead.append(np.mean(times))
+        rec.append(np.mean([t > 0 and (s[:t] >= th).any() for s, t, _ in positives]))
+    axes[2].plot(rec, lead, marker=".")
+    axes[2].set(xlabel="recall", ylabel="mean lead time (s)", title="time to accident against recall")
+    figure.tight_layout()
+    paths.append(out_dir / "curves.png")
+    figure.savefig(paths[-1], dpi=100)
+    plt.close(figure)
+    count = min(12, len(labels))
+    figure, axes = plt.subplots((count + 3) // 4, 4, figsize=(13, 2.4 * ((count + 3) // 4)), squeeze=False)
+    for ax, i in zip(axes.flat, range(count), strict=False):
+        t = np.arange(len(dump["scores"][i])) / fps[i]
+        ax.plot(t, dump["scores"][i])
+        if labels[i]:
+            ax.axvline(toas[i] / fps[i], color="r", linestyle="--")
+        ax.set(ylim=(0, 1), title=f"{dump['video_ids'][i]} ({'accident' if labels[i] else 'normal'})")
+    for ax in list(axes.flat)[count:]:
+        ax.axis("off")
+    figure.tight_layout()
+    paths.append(out_dir / "scores.png")
+    figure.savefig(paths[-1], dpi=100)
+    plt.close(figure)
+    return paths
+
+
+def write_report(results: dict, out_dir: str | Path) -> None:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "metrics.json").write_text(json.dumps(results, indent=2))
+    (out_dir / "metrics.md").write_text(markdown(results))

@@ -1,0 +1,62 @@
+"""drive-eval on a score dump: protocols, baselines (the oracle from the risk signal), table and plots."""
+
+import json
+
+import numpy as np
+import pytest
+
+from drive.cli.evaluate import main as eval_main
+from drive.evaluation.protocols import evaluate
+from drive.evaluation.report import baseline_scores, load_dump
+from drive.training.rl import save_scores
+
+
+def played():
+    """Four clips: two positives (toa 4 and 5), two negatives; clip 3 is shorter."""
+    scores = [np.array([0.1, 0.2, 0.6, 0.8, 0.9, 0.9]), np.array([0.1, 0.1, 0.2, 0.3, 0.7, 0.9, 0.9]),
+              np.array([0.2, 0.3, 0.1, 0.2, 0.1, 0.2]), np.array([0.1, 0.4, 0.3, 0.2])]
+    risk = [np.array([9, 3, 2, 1, 0, 0.0]), np.array([np.inf, np.inf, 4, 2, 1, 0, 0]),
+            np.full(6, np.inf), np.full(4, np.inf)]
+    return {"scores": scores, "labels": np.array([1, 1, 0, 0]), "toas": np.array([4, 5, -1, -1]),
+            "fps": np.array([2.0, 2.0, 2.0, 2.0]), "video_ids": ["a", "b", "c", "d"],
+            "fixations": [np.zeros((len(s), 2)) for s in scores],
+            "gt_fixations": [np.ones((len(s), 2)) for s in scores],
+            "gt_fixation_mask": [np.ones(len(s), bool) for s in scores], "risk": risk}
+
+
+def test_dump_round_trip_and_eval_cli(tmp_path, capsys):
+    data = played()
+    save_scores(tmp_path / "test_scores.npz", data)
+    dump = load_dump(tmp_path / "test_scores.npz")
+    assert [len(s) for s in dump["scores"]] == [6, 7, 6, 4]
+    np.testing.assert_allclose(dump["scores"][1], data["scores"][1], rtol=1e-6)  # stored as float32
+    assert eval_main([str(tmp_path / "test_scores.npz"), "--protocols", "corrected", "drive2021",
+                      "--out", str(tmp_path / "eval")]) == 0
+    results = json.loads((tmp_path / "eval" / "metrics.json").read_text())
+    assert set(results) == {"model", "random", "all_positive", "all_negative", "oracle"}
+    direct = evaluate(data["scores"], data["labels"], data["toas"], data["fps"], protocol="corrected")
+    assert results["model"]["corrected"]["auc_video"] == pytest.approx(direct["auc_video"])
+    assert results["model"]["corrected"]["fixation_distance"] == pytest.approx(np.sqrt(2))
+    assert results["oracle"]["corrected"]["auc_video"] == 1.0  # the risk separates the classes perfectly
+    assert results["all_negative"]["corrected"]["r05"] == 0.0
+    for name in ("metrics.md", "curves.png", "scores.png"):
+        assert (tmp_path / "eval" / name).stat().st_size > 0
+    assert "| auc_video |" in capsys.readouterr().out
+
+
+def test_baselines():
+    dump = {"lengths": np.array([3, 5])}
+    assert [len(s) for s in baseline_scores("random", dump)] == [3, 5]
+    assert np.array_equal(baseline_scores("all_positive", dump)[1], np.ones(5))
+    np.testing.assert_allclose(baseline_scores("oracle", {"lengths": [2], "risk": [np.array([0.0, np.inf])]})[0],
+                               [1.0, 0.0])
+    with pytest.raises(ValueError, match="risk"):
+        baseline_scores("oracle", dump)
+    with pytest.raises(ValueError, match="unknown baseline"):
+        baseline_scores("coin", dump)
+
+
+def test_a_file_that_is_not_a_dump(tmp_path):
+    np.savez(tmp_path / "x.npz", a=np.zeros(3))
+    with pytest.raises(ValueError, match="not a score dump"):
+        load_dump(tmp_path / "x.npz")
