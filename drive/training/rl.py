@@ -173,7 +173,9 @@ def train(cfg: TrainConfig, run_dir: str | Path, writer=None) -> dict:
         _log(writer, "val", val, epoch)
         payload = {"kind": "agent", "epoch": epoch, "agent": agent.checkpoint(), "config": json.loads(
             json.dumps(asdict(cfg))), "metrics": record, "rng": rng_states(), "code_version": code_version(),
-            "saliency_checkpoint": cfg.saliency.checkpoint or str(run_dir / "saliency" / "checkpoints" / "best.pt")}
+            "saliency_checkpoint": cfg.saliency.checkpoint or str(run_dir / "saliency" / "checkpoints" / "best.pt"),
+            "frame_size": list(splits["train"][0].size), "step_fps": float(splits["train"][0].fps),
+            "state_dim": env.state_dim}
         save_checkpoint(ckpt_dir / f"agent_epoch_{epoch:03d}.pt", payload)
         keep_last(ckpt_dir, r"agent_epoch_(\d+)\.pt", cfg.train.keep_checkpoints)
         chosen = val.get(cfg.train.select_metric)

@@ -45,6 +45,18 @@ def test_sac_training_end_to_end(tiny_root, tmp_path):
     dump = np.load(tmp_path / "test_scores.npz")
     assert dump["scores"].shape[0] == 4 and set(dump["labels"].tolist()) == {0, 1}  # every test clip scored
     assert (tmp_path / "saliency" / "checkpoints" / "best.pt").is_file()  # pretrained first
+    # drive-predict on a video of another size and frame rate than the training clips
+    from drive.cli.predict import main as predict_main
+    from drive.data.video import write_video
+
+    video = np.random.default_rng(0).integers(0, 255, (25, 60, 150, 3), dtype=np.uint8)
+    write_video(tmp_path / "any.mp4", video, 25.0)
+    out = tmp_path / "pred"
+    assert predict_main([str(tmp_path / "any.mp4"), "--checkpoint", str(tmp_path / "checkpoints" / "best.pt"),
+                         "--out", str(out), "--overlay"]) == 0
+    rows = json.loads((out / "predictions.json").read_text())["steps"]
+    assert len(rows) == 5 and all(0 <= r["score"] <= 1 for r in rows)  # 25 fps resampled to 5 steps/s
+    assert (out / "predictions.csv").read_text().count("\n") == 6 and (out / "overlay.mp4").stat().st_size > 0
 
 
 def test_reinforce_and_sl_variants_train(tiny_root, tmp_path):

@@ -1,0 +1,30 @@
+"""``drive-predict VIDEO --checkpoint CKPT``: a trained agent's per-frame accident score and fixation on any
+video file (any size and frame rate), as CSV and JSON, and optionally an overlay MP4."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..training.predict import predict
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="drive-predict", description=__doc__)
+    parser.add_argument("video")
+    parser.add_argument("--checkpoint", required=True, help="an agent checkpoint of drive-train (e.g. best.pt)")
+    parser.add_argument("--out", default=None, help="output folder (default: predictions/<video name>)")
+    parser.add_argument("--overlay", action="store_true", help="also write overlay.mp4")
+    parser.add_argument("--device", default="cpu")
+    args = parser.parse_args(argv)
+    out = Path(args.out or f"predictions/{Path(args.video).stem}")
+    result = predict(args.video, args.checkpoint, out, overlay=args.overlay, device=args.device)
+    peak = max(result["steps"], key=lambda r: r["score"])
+    print(f"{len(result['steps'])} steps at {result['fps']:.2f} per second; highest score {peak['score']:.3f} "
+          f"at {peak['time']:.2f} s; written to {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
