@@ -15,6 +15,7 @@ defaults:
 seed: 0
 device: auto
 deterministic: true
+resume: null           # a run folder to continue from its newest epoch checkpoint (drive-train resume=RUN_DIR)
 
 pretrain:              # saliency pretraining when saliency.checkpoint is null
   epochs: 2
@@ -32,6 +33,7 @@ train:
   protocol: corrected
   select_metric: auc_video
   keep_checkpoints: 3
+  checkpoint_buffer: true   # keep the replay buffer in epoch checkpoints, for an exact resume
 
 hydra:
   run:

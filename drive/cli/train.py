@@ -1,5 +1,5 @@
 """``drive-train``: RL training with validation, the best checkpoint chosen on validation, a test evaluation
-(Hydra app, ``configs/train.yaml``)."""
+(Hydra app, ``configs/train.yaml``). ``drive-train resume=RUN_DIR`` continues an interrupted run."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 from torch.utils.tensorboard import SummaryWriter
 
-from ..training.rl import TrainConfig, train
+from ..training.rl import TrainConfig, resume_config, train
 
 CONFIGS = str(Path(__file__).resolve().parents[2] / "configs")
 
@@ -26,6 +26,9 @@ def run(cfg: DictConfig) -> float:
     logging.getLogger("drive").setLevel(logging.INFO)
     config = to_config(cfg)
     run_dir = Path(HydraConfig.get().runtime.output_dir)
+    if config.resume:  # continue an interrupted run in its own folder, with its own saved config
+        run_dir = Path(config.resume)
+        config = resume_config(run_dir)
     with SummaryWriter(run_dir / "tb") as writer:
         summary = train(config, run_dir, writer)
     print((run_dir / "results.md").read_text())

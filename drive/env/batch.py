@@ -117,6 +117,25 @@ class BatchDashCamEnv:
             self._first_observation(self.episodes[slot])
         return self._states(), self._info()
 
+    def snapshot(self) -> dict:
+        """Everything needed to continue exactly where the env stands (clip order, each slot's clip, step,
+        observation and fixation), as tensors and plain values."""
+        slots = [{"index": e.index, "t": e.t, "state": e.state.cpu(), "fused": e.fused.cpu(),
+                  "fixation": None if e.fixation is None else e.fixation.cpu()} for e in self.episodes]
+        return {"sampler": {"bit_generator": self.sampler.rng.bit_generator.state,
+                            "order": [int(i) for i in self.sampler.order]}, "slots": slots}
+
+    def restore(self, snapshot: dict) -> None:
+        """Undo :meth:`snapshot`: reload each slot's clip and put it back at its step."""
+        self.sampler.rng.bit_generator.state = snapshot["sampler"]["bit_generator"]
+        self.sampler.order = list(snapshot["sampler"]["order"])
+        for slot, saved in enumerate(snapshot["slots"]):
+            episode = self.load(saved["index"])
+            episode.t = saved["t"]
+            episode.state, episode.fused = saved["state"].to(self.device), saved["fused"].to(self.device)
+            episode.fixation = None if saved["fixation"] is None else saved["fixation"].to(self.device)
+            self.episodes[slot] = episode
+
     # -- stepping -------------------------------------------------------------------------------------------
 
     def step(self, actions: np.ndarray | torch.Tensor):

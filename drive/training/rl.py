@@ -60,6 +60,8 @@ class LoopConfig:
     select_metric: str = "auc_video"
     """Validation metric that picks the best checkpoint (higher is better)."""
     keep_checkpoints: int = 3
+    checkpoint_buffer: bool = True
+    """Keep the replay buffer in the epoch checkpoints, so that a resumed run continues exactly."""
 
 
 @dataclass
@@ -85,6 +87,8 @@ class TrainConfig:
     device: str = "auto"
     deterministic: bool = True
     """Deterministic torch kernels: the same seed on CPU gives the same run."""
+    resume: str | None = None
+    """A run folder to continue from its newest epoch checkpoint (its saved config is used)."""
 
 
 def _limit(dataset, count: int | None):
@@ -110,6 +114,32 @@ def rng_states() -> dict:
     return {"python": random.getstate(), "torch": torch.get_rng_state(),
             "numpy": {"name": name, "keys": torch.from_numpy(keys.astype(np.int64)), "pos": int(pos),
                       "has_gauss": int(has_gauss), "cached": float(cached)}}
+
+
+def restore_rng_states(states: dict) -> None:
+    random.setstate(states["python"])
+    torch.set_rng_state(states["torch"])
+    n = states["numpy"]
+    np.random.set_state((n["name"], n["keys"].numpy().astype(np.uint32), n["pos"], n["has_gauss"],  # noqa: NPY002
+                         n["cached"]))
+
+
+def latest_checkpoint(run_dir: str | Path) -> Path:
+    """The newest epoch checkpoint of a run (what ``resume`` continues from)."""
+    numbered = sorted((Path(run_dir) / "checkpoints").glob("agent_epoch_*.pt"))
+    if not numbered:
+        raise FileNotFoundError(f"{run_dir}: no checkpoints/agent_epoch_*.pt to resume from")
+    return numbered[-1]
+
+
+def resume_config(run_dir: str | Path) -> TrainConfig:
+    """The resolved config a run was started with, set to resume it."""
+    from omegaconf import OmegaConf
+
+    saved = load_checkpoint(latest_checkpoint(run_dir))["config"]
+    cfg = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(TrainConfig), saved))
+    cfg.resume = str(run_dir)
+    return cfg
 
 
 def score(agent, dataset, observer, cfg: TrainConfig) -> tuple[dict, dict]:
@@ -142,6 +172,9 @@ def train(cfg: TrainConfig, run_dir: str | Path, writer=None) -> dict:
         "val": _limit(open_split(cfg.data, cfg.data.val_split), cfg.train.max_val_clips),
         "test": _limit(open_split(cfg.data, cfg.data.test_split), cfg.train.max_test_clips),
     }
+    resumed = load_checkpoint(latest_checkpoint(run_dir), map_location="cpu") if cfg.resume else None
+    if resumed is not None:  # the saliency network of the interrupted run, not a new pretraining
+        cfg.saliency.checkpoint = resumed["saliency_checkpoint"]
     observer = make_observer(saliency_model(cfg, run_dir, device), cfg.env, device)
     env = BatchDashCamEnv(splits["train"], observer, cfg.env, batch_size=cfg.train.env_batch,
                           autoreset=cfg.agent.variant != "reinforce")  # REINFORCE plays whole episodes
@@ -158,10 +191,23 @@ def train(cfg: TrainConfig, run_dir: str | Path, writer=None) -> dict:
                               device=cfg.agent.buffer_device, memory_limit_mb=cfg.agent.buffer_memory_mb,
                               generator=torch.Generator(device=cfg.agent.buffer_device).manual_seed(cfg.seed))
     rollout = start(env, agent, seed=cfg.seed) if buffer is not None else None
-    transitions = 0
+    transitions, first_epoch = 0, 1
     # Learning starts within the first epoch even on a tiny dataset: at most half its transitions are random.
     warmup = min(cfg.train.start_steps, steps_per_epoch * cfg.train.env_batch // 2)
-    for epoch in tqdm(range(1, cfg.train.epochs + 1), desc="epochs", unit="epoch"):
+    if resumed is not None:
+        first_epoch, history, best = resumed["epoch"] + 1, resumed["history"], resumed["best"]
+        agent.restore(resumed["agent"])
+        if buffer is not None:
+            state = resumed["loop"]
+            buffer.load_state_dict(state["buffer"])
+            env.restore(state["env"])
+            hidden = state["hidden"]
+            rollout = type(rollout)(state["obs"].numpy(), None if hidden is None else
+                                    tuple(h.to(agent.device) for h in hidden), {})
+            transitions = state["transitions"]
+        restore_rng_states(resumed["rng"])  # last: building everything above drew from the generators
+        log.info("resuming %s after epoch %d", run_dir, resumed["epoch"])
+    for epoch in tqdm(range(first_epoch, cfg.train.epochs + 1), desc="epochs", unit="epoch"):
         if buffer is not None:
             rollout, transitions, rewards = _sac_epoch(cfg, env, agent, buffer, rollout, transitions,
                                                        steps_per_epoch, warmup, writer)
@@ -176,12 +222,17 @@ def train(cfg: TrainConfig, run_dir: str | Path, writer=None) -> dict:
             "saliency_checkpoint": cfg.saliency.checkpoint or str(run_dir / "saliency" / "checkpoints" / "best.pt"),
             "frame_size": list(splits["train"][0].size), "step_fps": float(splits["train"][0].fps),
             "state_dim": env.state_dim}
-        save_checkpoint(ckpt_dir / f"agent_epoch_{epoch:03d}.pt", payload)
-        keep_last(ckpt_dir, r"agent_epoch_(\d+)\.pt", cfg.train.keep_checkpoints)
         chosen = val.get(cfg.train.select_metric)
         if chosen is not None and (best is None or chosen > best["val"][cfg.train.select_metric]):
             best = record
             save_checkpoint(ckpt_dir / "best.pt", payload)
+        payload["history"], payload["best"] = history, best
+        if buffer is not None:
+            payload["loop"] = {"env": env.snapshot(), "obs": torch.from_numpy(rollout.obs), "transitions": transitions,
+                               "hidden": None if rollout.hidden is None else tuple(h.cpu() for h in rollout.hidden),
+                               "buffer": buffer.state_dict() if cfg.train.checkpoint_buffer else None}
+        save_checkpoint(ckpt_dir / f"agent_epoch_{epoch:03d}.pt", payload)  # the resumable state, written last
+        keep_last(ckpt_dir, r"agent_epoch_(\d+)\.pt", cfg.train.keep_checkpoints)
         log.info("epoch %d: train reward %.3f, val %s %.3f", epoch, rewards, cfg.train.select_metric,
                  float("nan") if chosen is None else chosen)
     if best is None:  # the selection metric was never defined: fall back to the last epoch

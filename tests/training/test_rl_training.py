@@ -115,3 +115,35 @@ def test_sweep_and_aggregate(tiny_root, tmp_path):
                             text=True, timeout=60)
     assert report.returncode == 0, report.stderr
     assert "(2 runs)" in report.stdout and "auc_video" in report.stdout and "95% CI" in report.stdout
+
+
+def test_killed_run_resumes_to_the_same_result(tiny_root, tmp_path):
+    """SIGKILL a run after its first epoch checkpoint; `resume=` ends with the uninterrupted run's numbers."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    args = [f"data.root={tiny_root}", "data.synthetic_preset=null", "data.frame_interval=2", "pretrain.epochs=1",
+            "train.epochs=3", "train.env_batch=2", "train.start_steps=16", "agent.batch_size=16",
+            "agent.updates_per_step=1", "agent.replay_size=2000"]
+    base = [sys.executable, "-m", "drive.cli.train"]
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    done = subprocess.run(base + args + [f"hydra.run.dir={whole}"], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    process = subprocess.Popen(base + args + [f"hydra.run.dir={killed}"], stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL)
+    deadline = time.time() + 240
+    while not (killed / "checkpoints" / "agent_epoch_001.pt").exists() and time.time() < deadline:
+        time.sleep(0.05)
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    assert not (killed / "results.json").exists()  # it really died before the end
+    resumed = subprocess.run(base + [f"resume={killed}", f"hydra.run.dir={tmp_path / 'hydra'}"],
+                             capture_output=True, text=True, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    a = json.loads((whole / "results.json").read_text())
+    b = json.loads((killed / "results.json").read_text())
+    assert a["test"] == b["test"] and a["best_epoch"] == b["best_epoch"]
+    assert [h["val"] for h in a["history"]] == [h["val"] for h in b["history"]]
