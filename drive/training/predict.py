@@ -17,6 +17,18 @@ from ..vision.saliency import load_saliency_checkpoint
 from .checkpoints import load_checkpoint
 
 
+def load_run(checkpoint: str | Path, device: str = "cpu"):
+    """(payload, env config, observer, agent with its weights) of an agent checkpoint of drive-train."""
+    payload = load_checkpoint(checkpoint, map_location=device)
+    if payload.get("kind") != "agent":
+        raise ValueError(f"{checkpoint}: not an agent checkpoint of drive-train")
+    env_cfg, agent_cfg = EnvConfig(**payload["config"]["env"]), AgentConfig(**payload["config"]["agent"])
+    observer = make_observer(load_saliency_checkpoint(payload["saliency_checkpoint"], device), env_cfg, device)
+    agent = build_agent(agent_cfg, payload["state_dim"], -np.ones(3), np.ones(3), device=device)
+    agent.restore(payload["agent"])
+    return payload, env_cfg, observer, agent
+
+
 def load_video_clip(path: str | Path, frame_size: tuple[int, int], step_fps: float) -> Clip:
     """The video resampled to ``step_fps`` (every n-th frame) and letterboxed to ``frame_size`` = (H, W)."""
     path = Path(path)
@@ -38,16 +50,9 @@ def predict(video: str | Path, checkpoint: str | Path, out_dir: str | Path, over
             device: str = "cpu") -> dict:
     """Scores and fixations of the agent in ``checkpoint`` on ``video``; writes predictions.{csv,json} (and
     overlay.mp4). Returns the predictions."""
-    payload = load_checkpoint(checkpoint, map_location=device)
-    if payload.get("kind") != "agent":
-        raise ValueError(f"{checkpoint}: not an agent checkpoint of drive-train")
-    config = payload["config"]
-    env_cfg, agent_cfg = EnvConfig(**config["env"]), AgentConfig(**config["agent"])
+    payload, env_cfg, observer, agent = load_run(checkpoint, device)
     clip = load_video_clip(video, payload["frame_size"], payload["step_fps"])
-    observer = make_observer(load_saliency_checkpoint(payload["saliency_checkpoint"], device), env_cfg, device)
     env = DashCamEnv([clip], observer, env_cfg, render_mode="rgb_array" if overlay else None)
-    agent = build_agent(agent_cfg, payload["state_dim"], -np.ones(3), np.ones(3), device=device)
-    agent.restore(payload["agent"])
     obs, _ = env.reset(options={"clip_index": 0})
     hidden = agent.initial_hidden(1)
     rows, frames = [], []
@@ -85,3 +90,23 @@ def _with_curve(frame: np.ndarray, rows: list[dict], k: int) -> np.ndarray:
         cv2.polylines(image, [points], False, (255, 60, 60), 2, cv2.LINE_AA)
     cv2.putText(image, f"score {scores[-1]:.2f}", (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1)
     return image
+
+
+def score_split(checkpoint: str | Path, split: str, out: str | Path, device: str = "cpu") -> Path:
+    """Play the agent of ``checkpoint`` deterministically over a split of its training data; write a score dump."""
+    from .episodes import play_dataset
+    from .rl import save_scores
+    from .saliency import DataConfig, open_split
+
+    payload, env_cfg, observer, agent = load_run(checkpoint, device)
+    dataset = open_split(DataConfig(**payload["config"]["data"]), split)
+
+    def policy(obs, hidden):
+        out = agent.act(obs, hidden, deterministic=True)
+        return out[0], out[-1]
+
+    played = play_dataset(policy, agent.initial_hidden, dataset, observer, env_cfg)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    save_scores(out, played)
+    return out

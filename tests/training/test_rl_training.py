@@ -57,6 +57,13 @@ def test_sac_training_end_to_end(tiny_root, tmp_path):
     rows = json.loads((out / "predictions.json").read_text())["steps"]
     assert len(rows) == 5 and all(0 <= r["score"] <= 1 for r in rows)  # 25 fps resampled to 5 steps/s
     assert (out / "predictions.csv").read_text().count("\n") == 6 and (out / "overlay.mp4").stat().st_size > 0
+    # drive-eval from the checkpoint reproduces the run's own test numbers
+    from drive.cli.evaluate import main as eval_main
+
+    assert eval_main(["--checkpoint", str(tmp_path / "checkpoints" / "best.pt"), "--protocols", "corrected",
+                      "--baselines", "--out", str(tmp_path / "eval")]) == 0
+    again = json.loads((tmp_path / "eval" / "metrics.json").read_text())["model"]["corrected"]
+    assert again["auc_video"] == pytest.approx(results["test"]["auc_video"])
 
 
 def test_reinforce_and_sl_variants_train(tiny_root, tmp_path):
