@@ -9,6 +9,7 @@ defaults:
   - saliency: light
   - env: default
   - agent: sac_rae
+  - logger: tensorboard
   - _self_
   - experiment: null   # experiment/*.yaml presets override the groups above
 
@@ -33,6 +34,7 @@ train:
   protocol: corrected
   select_metric: auc_video
   keep_checkpoints: 3
+  checkpoint_every_updates: 0   # also snapshot the agent every N updates (0: epoch ends only)
   checkpoint_buffer: true   # keep the replay buffer in epoch checkpoints, for an exact resume
 
 hydra:

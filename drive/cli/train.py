@@ -29,8 +29,11 @@ def run(cfg: DictConfig) -> float:
     if config.resume:  # continue an interrupted run in its own folder, with its own saved config
         run_dir = Path(config.resume)
         config = resume_config(run_dir)
-    with SummaryWriter(run_dir / "tb") as writer:
-        summary = train(config, run_dir, writer)
+    if config.logger.tensorboard:
+        with SummaryWriter(run_dir / "tb") as writer:
+            summary = train(config, run_dir, writer)
+    else:
+        summary = train(config, run_dir)
     print((run_dir / "results.md").read_text())
     print(f"results: {run_dir / 'results.json'}; checkpoints: {run_dir / 'checkpoints'}")
     value = summary["val"].get(config.train.select_metric)

@@ -12,6 +12,7 @@ import logging
 import math
 import random
 from dataclasses import asdict, dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -60,6 +61,9 @@ class LoopConfig:
     select_metric: str = "auc_video"
     """Validation metric that picks the best checkpoint (higher is better)."""
     keep_checkpoints: int = 3
+    checkpoint_every_updates: int = 0
+    """Also write ``agent_update_NNNNNNNN.pt`` (agent, optimizers, RNG states, counters, config) every N updates;
+    0: only at epoch ends. Runs resume from the epoch checkpoints."""
     checkpoint_buffer: bool = True
     """Keep the replay buffer in the epoch checkpoints, so that a resumed run continues exactly."""
 
@@ -74,6 +78,14 @@ class SaliencyStage:
 
 
 @dataclass
+class LoggerConfig:
+    """Where scalars go (the ``logger`` config group)."""
+
+    tensorboard: bool = True
+    """Write TensorBoard event files into ``<run>/tb``."""
+
+
+@dataclass
 class TrainConfig:
     """``drive-train`` (``configs/train.yaml``)."""
 
@@ -83,6 +95,7 @@ class TrainConfig:
     env: EnvConfig = field(default_factory=EnvConfig)
     agent: AgentConfig = field(default_factory=AgentConfig)
     train: LoopConfig = field(default_factory=LoopConfig)
+    logger: LoggerConfig = field(default_factory=LoggerConfig)
     seed: int = 0
     device: str = "auto"
     deterministic: bool = True
@@ -207,21 +220,29 @@ def train(cfg: TrainConfig, run_dir: str | Path, writer=None) -> dict:
             transitions = state["transitions"]
         restore_rng_states(resumed["rng"])  # last: building everything above drew from the generators
         log.info("resuming %s after epoch %d", run_dir, resumed["epoch"])
+    def base_payload(epoch: int) -> dict:
+        """What every agent checkpoint holds: enough to rebuild, evaluate or predict with the agent."""
+        return {"kind": "agent", "epoch": epoch, "agent": agent.checkpoint(), "rng": rng_states(),
+                "config": json.loads(json.dumps(asdict(cfg))), "code_version": code_version(),
+                "saliency_checkpoint": cfg.saliency.checkpoint or str(run_dir / "saliency" / "checkpoints" / "best.pt"),
+                "frame_size": list(splits["train"][0].size), "step_fps": float(splits["train"][0].fps),
+                "state_dim": env.state_dim}
+
+    def snapshot(epoch: int, updates: int) -> None:
+        save_checkpoint(ckpt_dir / f"agent_update_{updates:08d}.pt", {**base_payload(epoch), "updates": updates})
+        keep_last(ckpt_dir, r"agent_update_(\d+)\.pt", cfg.train.keep_checkpoints)
+
     for epoch in tqdm(range(first_epoch, cfg.train.epochs + 1), desc="epochs", unit="epoch"):
         if buffer is not None:
             rollout, transitions, rewards = _sac_epoch(cfg, env, agent, buffer, rollout, transitions,
-                                                       steps_per_epoch, warmup, writer)
+                                                       steps_per_epoch, warmup, writer, partial(snapshot, epoch))
         else:
             rewards = _reinforce_epoch(cfg, env, agent, splits["train"], writer)
         val, _ = score(agent, splits["val"], observer, cfg)
         record = {"epoch": epoch, "train_reward": rewards, "val": val, "updates": agent.updates}
         history.append(record)
         _log(writer, "val", val, epoch)
-        payload = {"kind": "agent", "epoch": epoch, "agent": agent.checkpoint(), "config": json.loads(
-            json.dumps(asdict(cfg))), "metrics": record, "rng": rng_states(), "code_version": code_version(),
-            "saliency_checkpoint": cfg.saliency.checkpoint or str(run_dir / "saliency" / "checkpoints" / "best.pt"),
-            "frame_size": list(splits["train"][0].size), "step_fps": float(splits["train"][0].fps),
-            "state_dim": env.state_dim}
+        payload = {**base_payload(epoch), "metrics": record}
         chosen = val.get(cfg.train.select_metric)
         if chosen is not None and (best is None or chosen > best["val"][cfg.train.select_metric]):
             best = record
@@ -271,7 +292,7 @@ def save_scores(path: Path, played: dict) -> None:
     tmp.replace(path)
 
 
-def _sac_epoch(cfg, env, agent, buffer, rollout, transitions, steps, warmup, writer):
+def _sac_epoch(cfg, env, agent, buffer, rollout, transitions, steps, warmup, writer, snapshot):
     rewards = []
     for _ in tqdm(range(steps), desc="steps", unit="step", leave=False):
         explore = transitions < warmup
@@ -282,6 +303,9 @@ def _sac_epoch(cfg, env, agent, buffer, rollout, transitions, steps, warmup, wri
             for _ in range(cfg.agent.updates_per_step):
                 logs = agent.update(buffer.sample(cfg.agent.batch_size))
                 check_finite(logs, agent.updates)
+                every = cfg.train.checkpoint_every_updates
+                if every > 0 and agent.updates % every == 0:
+                    snapshot(agent.updates)
             if writer is not None and agent.updates % 20 == 0:
                 for key, value in logs.items():
                     writer.add_scalar(key, value, agent.updates)

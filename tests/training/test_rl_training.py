@@ -34,7 +34,13 @@ def config(root, **agent) -> TrainConfig:
 
 
 def test_sac_training_end_to_end(tiny_root, tmp_path):
-    summary = train(config(tiny_root), tmp_path)
+    cfg = config(tiny_root)
+    cfg.train.checkpoint_every_updates = 10
+    summary = train(cfg, tmp_path)
+    snapshots = sorted(p.name for p in (tmp_path / "checkpoints").glob("agent_update_*.pt"))
+    last = summary["history"][-1]["updates"] // 10 * 10
+    assert len(snapshots) == 3 and snapshots[-1] == f"agent_update_{last:08d}.pt"  # the newest K are kept
+    assert load_checkpoint(tmp_path / "checkpoints" / snapshots[-1])["agent"]["updates"] % 10 == 0
     results = json.loads((tmp_path / "results.json").read_text())
     assert results["best_epoch"] in (1, 2) and results["protocol"] == "corrected"
     assert "auc_video" in results["test"] and "auc_video" in results["val"]
@@ -78,7 +84,9 @@ def test_train_config_composes_for_every_agent_and_rejects_typos():
         for agent in ("sac_rae", "sac_mlp", "sl", "reinforce", "no_fixation"):
             cfg = to_config(compose("train", overrides=[f"agent={agent}"]))
             assert cfg.agent.variant in ("sac_rae", "sac_mlp", "sl", "reinforce")
-        cfg = to_config(compose("train", overrides=["env=reference", "data=dada_small", "saliency=mlnet"]))
+        cfg = to_config(compose("train", overrides=["env=reference", "data=dada_small", "saliency=mlnet",
+                                                    "logger=none"]))
+        assert not cfg.logger.tensorboard
         assert cfg.env.negative_reward == "reference" and cfg.data.size == [480, 640]
         with pytest.raises(Exception, match="epoch"):
             compose("train", overrides=["train.epoch=3"])

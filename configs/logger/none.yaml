@@ -1,0 +1,2 @@
+# No logger: results.json, results.md and checkpoints only.
+tensorboard: false

@@ -1,0 +1,2 @@
+# TensorBoard event files in <run>/tb (scalars with the keys listed in the README).
+tensorboard: true
