@@ -42,6 +42,6 @@ hydra:
     dir: outputs/train/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
     dir: multirun/train/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${hydra.job.override_dirname}
+    subdir: ${hydra.job.num}   # runs are grouped by their overrides (.hydra/overrides.yaml), not by folder name
   job:
     chdir: false
