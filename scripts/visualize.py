@@ -13,7 +13,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import matplotlib
 import numpy as np
+
+matplotlib.use("Agg")  # files only, no window
 
 from drive.training.attention_record import record_attention
 from drive.training.predict import load_run

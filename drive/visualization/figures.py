@@ -11,9 +11,7 @@ from ..data.video import write_video
 
 
 def _figure(*args, **kwargs):
-    import matplotlib
-
-    matplotlib.use("Agg")
+    # pyplot, so that a notebook shows the figure inline; headless, matplotlib falls back to Agg by itself
     import matplotlib.pyplot as plt
 
     return plt.subplots(*args, **kwargs)
