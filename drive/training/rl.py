@@ -220,6 +220,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, writer=None) -> dict:
             transitions = state["transitions"]
         restore_rng_states(resumed["rng"])  # last: building everything above drew from the generators
         log.info("resuming %s after epoch %d", run_dir, resumed["epoch"])
+
     def base_payload(epoch: int) -> dict:
         """What every agent checkpoint holds: enough to rebuild, evaluate or predict with the agent."""
         return {"kind": "agent", "epoch": epoch, "agent": agent.checkpoint(), "rng": rng_states(),
