@@ -706,18 +706,22 @@ def evaluate(
     return result
 
 
-def corrected(
-    scores: Any,
-    labels: ArrayLike,
-    toas: ArrayLike,
-    fps: ArrayLike,
-    fixations: Any = None,
-    gt_fixations: Any = None,
-    gt_fixation_mask: Any = None,
-    bootstrap: int = 0,
-    seed: int = 0,
-    **options: Any,
-) -> Metrics:
+def _protocol_function(name: str, doc: str) -> Callable[..., Metrics]:
+    """The public function of one protocol: ``evaluate`` with ``protocol`` fixed and the definition as docstring."""
+
+    def run(scores: Any, labels: ArrayLike, toas: ArrayLike, fps: ArrayLike, fixations: Any = None,
+            gt_fixations: Any = None, gt_fixation_mask: Any = None, bootstrap: int = 0, seed: int = 0,
+            **options: Any) -> Metrics:
+        return evaluate(scores, labels, toas, fps, name, fixations, gt_fixations, gt_fixation_mask, bootstrap,
+                        seed, **options)
+
+    run.__name__ = run.__qualname__ = name
+    run.__doc__ = doc
+    return run
+
+
+corrected = _protocol_function(
+    "corrected",
     """Protocol "corrected": anticipation measured on pre-accident frames, lead times in real seconds.
 
     Frames. A positive is scored on its frames strictly before toa (steps 0 .. toa-1); a negative on all its frames.
@@ -756,24 +760,12 @@ def corrected(
 
     Caveat: like every threshold-averaged mTTA, ``mtta`` rewards alarming early at low thresholds; read it with
     ``ap`` and ``p_at_r80``. No options.
-    """
-    return evaluate(
-        scores, labels, toas, fps, "corrected", fixations, gt_fixations, gt_fixation_mask, bootstrap, seed, **options
-    )
+    """,
+)
 
 
-def drive2021(
-    scores: Any,
-    labels: ArrayLike,
-    toas: ArrayLike,
-    fps: ArrayLike,
-    fixations: Any = None,
-    gt_fixations: Any = None,
-    gt_fixation_mask: Any = None,
-    bootstrap: int = 0,
-    seed: int = 0,
-    **options: Any,
-) -> Metrics:
+drive2021 = _protocol_function(
+    "drive2021",
     """Protocol "drive2021": what the DRIVE reference test (main_sac.py::test) reports, quirks included.
 
     Written so that published DRIVE numbers can be compared. toa is the step index of the accident frame (the
@@ -807,24 +799,12 @@ def drive2021(
       NaN when no video qualifies becomes an absent key). ``n_fixation_videos`` counts the videos used.
 
     No options.
-    """
-    return evaluate(
-        scores, labels, toas, fps, "drive2021", fixations, gt_fixations, gt_fixation_mask, bootstrap, seed, **options
-    )
+    """,
+)
 
 
-def ustring2020(
-    scores: Any,
-    labels: ArrayLike,
-    toas: ArrayLike,
-    fps: ArrayLike,
-    fixations: Any = None,
-    gt_fixations: Any = None,
-    gt_fixation_mask: Any = None,
-    bootstrap: int = 0,
-    seed: int = 0,
-    **options: Any,
-) -> Metrics:
+ustring2020 = _protocol_function(
+    "ustring2020",
     """Protocol "ustring2020": ``evaluation()`` of UString/DSTA (``src/eval_tools.py``) plus DSTA's P@R80.
 
     Frames: a positive's frames before toa (``pred[:toa]``), a negative's all T frames; a positive with toa = 0
@@ -858,24 +838,12 @@ def ustring2020(
     * ``p_at_r80`` is 0 when no recall reaches 0.8 (DSTA raises IndexError). If no threshold is kept at all
       (impossible with both classes present), every metric is 0.
     * Options: ``threshold_step`` (default 0.001), ``total_seconds`` (default T / fps).
-    """
-    return evaluate(
-        scores, labels, toas, fps, "ustring2020", fixations, gt_fixations, gt_fixation_mask, bootstrap, seed, **options
-    )
+    """,
+)
 
 
-def dsa2016(
-    scores: Any,
-    labels: ArrayLike,
-    toas: ArrayLike,
-    fps: ArrayLike,
-    fixations: Any = None,
-    gt_fixations: Any = None,
-    gt_fixation_mask: Any = None,
-    bootstrap: int = 0,
-    seed: int = 0,
-    **options: Any,
-) -> Metrics:
+dsa2016 = _protocol_function(
+    "dsa2016",
     """Protocol "dsa2016": ``evaluation()`` of the original DSA-RNN (smallcorgi/Anticipating-Accidents).
 
     Every video, positive or negative, is cut to its first ``n_frames`` = 90 steps (DAD: accident at frame 90 of
@@ -895,10 +863,8 @@ def dsa2016(
     mTTA (and for TTA@R80 if that group is nearest 0.8); here such a group is left out of ``mtta`` and ``tta_r80``
     (it still counts in ``ap``). Thresholds come from ``np.unique`` rather than every sorted value (duplicates
     give identical points). Options: ``n_frames`` (default 90), ``total_seconds`` (default 5.0).
-    """
-    return evaluate(
-        scores, labels, toas, fps, "dsa2016", fixations, gt_fixations, gt_fixation_mask, bootstrap, seed, **options
-    )
+    """,
+)
 
 
 PROTOCOLS: dict[str, Callable[..., Metrics]] = {
