@@ -3,20 +3,18 @@
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import hydra
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from ..data.synthetic import SynthConfig
 from ..data.synthetic.pipeline import synthesize
-
-CONFIGS = str(Path(__file__).resolve().parents[2] / "configs")
+from ._hydra import CONFIGS, to_schema
 
 
 def to_synth_config(node) -> SynthConfig:
-    """A preset node as the typed schema; an unknown or mistyped key raises an error naming it."""
-    return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(SynthConfig), node))
+    """The composed config as the typed schema (a mistyped key is an error naming it)."""
+    return to_schema(SynthConfig, node)
 
 
 @hydra.main(version_base="1.3", config_path=CONFIGS, config_name="synth")

@@ -8,17 +8,16 @@ from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 from torch.utils.tensorboard import SummaryWriter
 
 from ..training.rl import TrainConfig, resume_config, train
+from ._hydra import CONFIGS, to_schema
 
-CONFIGS = str(Path(__file__).resolve().parents[2] / "configs")
 
-
-def to_config(cfg: DictConfig) -> TrainConfig:
-    """The composed config as the typed schema; an unknown key anywhere is an error naming it."""
-    return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(TrainConfig), cfg))
+def to_config(cfg) -> TrainConfig:
+    """The composed config as the typed schema (a mistyped key is an error naming it)."""
+    return to_schema(TrainConfig, cfg)
 
 
 @hydra.main(version_base="1.3", config_path=CONFIGS, config_name="train")

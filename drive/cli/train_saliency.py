@@ -7,17 +7,16 @@ from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 from torch.utils.tensorboard import SummaryWriter
 
 from ..training.saliency import SaliencyTrainConfig, train_saliency
+from ._hydra import CONFIGS, to_schema
 
-CONFIGS = str(Path(__file__).resolve().parents[2] / "configs")
 
-
-def to_config(cfg: DictConfig) -> SaliencyTrainConfig:
-    """The composed config as the typed schema; an unknown key anywhere is an error naming it."""
-    return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(SaliencyTrainConfig), cfg))
+def to_config(cfg) -> SaliencyTrainConfig:
+    """The composed config as the typed schema (a mistyped key is an error naming it)."""
+    return to_schema(SaliencyTrainConfig, cfg)
 
 
 @hydra.main(version_base="1.3", config_path=CONFIGS, config_name="saliency")

@@ -10,18 +10,9 @@ from hydra import compose, initialize_config_dir
 
 from drive.agent import AgentConfig
 from drive.cli.train import CONFIGS, to_config
-from drive.data.synthetic import generate_dataset
-from drive.data.synthetic.pipeline import load_preset
 from drive.training.checkpoints import load_checkpoint
 from drive.training.rl import LoopConfig, SaliencyStage, TrainConfig, train
 from drive.training.saliency import DataConfig
-
-
-@pytest.fixture(scope="module")
-def tiny_root(tmp_path_factory):
-    out = tmp_path_factory.mktemp("tiny")
-    generate_dataset(load_preset("tiny", formats=["dada_small"]), out)
-    return out / "dada_small"
 
 
 def config(root, **agent) -> TrainConfig:

@@ -8,18 +8,9 @@ import torch
 from hydra import compose, initialize_config_dir
 
 from drive.cli.train_saliency import CONFIGS, to_config
-from drive.data.synthetic import generate_dataset
-from drive.data.synthetic.pipeline import load_preset
 from drive.training.checkpoints import keep_last, load_checkpoint, save_checkpoint
 from drive.training.saliency import DataConfig, SaliencyTrainConfig, evaluate, open_split, train_saliency
 from drive.vision.saliency import build_saliency_model, load_saliency_checkpoint
-
-
-@pytest.fixture(scope="module")
-def tiny_root(tmp_path_factory):
-    out = tmp_path_factory.mktemp("tiny")
-    generate_dataset(load_preset("tiny", formats=["dada_small"]), out)
-    return out / "dada_small"
 
 
 def config(root, **overrides) -> SaliencyTrainConfig:
