@@ -11,6 +11,7 @@ import json
 import logging
 import math
 import random
+import time
 from dataclasses import asdict, dataclass, field
 from functools import partial
 from pathlib import Path
@@ -24,7 +25,7 @@ from ..data.video import atomic_write_text
 from ..env import BatchDashCamEnv, EnvConfig, make_observer
 from ..evaluation.protocols import evaluate
 from ..seeding import seed_everything
-from .checkpoints import code_version, keep_last, load_checkpoint, save_checkpoint
+from .checkpoints import code_version, keep_last, load_checkpoint, machine_info, save_checkpoint
 from .episodes import play_dataset
 from .rollout import collect_step, start
 from .saliency import (
@@ -105,7 +106,11 @@ class TrainConfig:
 
 
 def _limit(dataset, count: int | None):
-    return dataset if count is None else torch.utils.data.Subset(dataset, range(min(count, len(dataset))))
+    """At most ``count`` clips, evenly spaced over the split: lists are often sorted by label, and the first N
+    clips could all be accidents."""
+    if count is None or count >= len(dataset):
+        return dataset
+    return torch.utils.data.Subset(dataset, np.linspace(0, len(dataset) - 1, count).astype(int).tolist())
 
 
 def saliency_model(cfg: TrainConfig, run_dir: Path, device):
@@ -176,7 +181,7 @@ def _reinforce_policy(agent, obs, hidden):
 
 
 def train(cfg: TrainConfig, run_dir: str | Path, writer=None) -> dict:
-    run_dir = Path(run_dir)
+    run_dir, started = Path(run_dir), time.perf_counter()
     seed_everything(cfg.seed, cfg.deterministic)
     device = resolve_device(cfg.device)
     ensure_data(cfg.data)
@@ -235,7 +240,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, writer=None) -> dict:
 
     for epoch in tqdm(range(first_epoch, cfg.train.epochs + 1), desc="epochs", unit="epoch"):
         if buffer is not None:
-            rollout, transitions, rewards = _sac_epoch(cfg, env, agent, buffer, rollout, transitions,
+            rollout, transitions, rewards = sac_steps(cfg, env, agent, buffer, rollout, transitions,
                                                        steps_per_epoch, warmup, writer, partial(snapshot, epoch))
         else:
             rewards = _reinforce_epoch(cfg, env, agent, splits["train"], writer)
@@ -264,7 +269,8 @@ def train(cfg: TrainConfig, run_dir: str | Path, writer=None) -> dict:
     test, played = score(agent, splits["test"], observer, cfg)
     _log(writer, "test", test, best["epoch"])
     summary = {"best_epoch": best["epoch"], "select_metric": cfg.train.select_metric, "val": best["val"],
-               "test": test, "history": history, "protocol": cfg.train.protocol, "code_version": code_version()}
+               "test": test, "history": history, "protocol": cfg.train.protocol, "code_version": code_version(),
+               "machine": machine_info(device), "wall_seconds": time.perf_counter() - started}
     atomic_write_text(run_dir / "results.json", json.dumps(summary, indent=2))
     atomic_write_text(run_dir / "results.md", results_table(summary))
     save_scores(run_dir / "test_scores.npz", played)
@@ -293,9 +299,14 @@ def save_scores(path: Path, played: dict) -> None:
     tmp.replace(path)
 
 
-def _sac_epoch(cfg, env, agent, buffer, rollout, transitions, steps, warmup, writer, snapshot):
+def sac_steps(cfg, env, agent, buffer, rollout, transitions, steps, warmup, writer=None, snapshot=None,
+              progress: bool = True):
+    """``steps`` batched env steps of SAC training: collect, then ``updates_per_step`` updates per step once the
+    warm-up (``warmup`` random transitions) is over and the buffer holds a batch. Returns the rollout state, the
+    transition count and the mean step reward. The training loop runs its epochs through this, and so does the
+    end-to-end throughput benchmark."""
     rewards = []
-    for _ in tqdm(range(steps), desc="steps", unit="step", leave=False):
+    for _ in tqdm(range(steps), desc="steps", unit="step", leave=False, disable=not progress):
         explore = transitions < warmup
         rollout, info = collect_step(env, agent, buffer, rollout, random_actions=explore)
         transitions += env.batch_size
@@ -305,7 +316,7 @@ def _sac_epoch(cfg, env, agent, buffer, rollout, transitions, steps, warmup, wri
                 logs = agent.update(buffer.sample(cfg.agent.batch_size))
                 check_finite(logs, agent.updates)
                 every = cfg.train.checkpoint_every_updates
-                if every > 0 and agent.updates % every == 0:
+                if every > 0 and agent.updates % every == 0 and snapshot is not None:
                     snapshot(agent.updates)
             if writer is not None and agent.updates % 20 == 0:
                 for key, value in logs.items():

@@ -1,0 +1,26 @@
+# The learning benchmark: DRIVE and its ablations on the synthetic `bench` preset, 3 seeds each, as one sweep.
+#   drive-train-saliency --config-name bench_saliency          # 1. the saliency network all runs share
+#   drive-train --config-name bench -m hydra/launcher=local_parallel   # 2. the sweep, two runs at a time
+#   python scripts/make_results_table.py multirun/bench/<stamp> # 3. docs/results.md and its figure
+# Every run reads the same pretrained saliency network, so the rows differ only in the agent and the fusion.
+defaults:
+  - train
+  - override data: synthetic_bench
+  - _self_
+
+saliency:
+  checkpoint: outputs/bench/saliency/checkpoints/best.pt
+
+env:
+  cache_memory_mb: 2048   # every training and validation clip's bottom-up maps (about 1.3 GB) stay cached
+
+train:
+  epochs: 3
+
+hydra:
+  sweep:
+    dir: multirun/bench/${now:%Y-%m-%d_%H-%M-%S}
+  sweeper:
+    params:   # seed outermost: every configuration gets its first seed before any gets its second
+      seed: 0,1,2
+      experiment: drive,ablation_no_rae,ablation_sl,ablation_detached_actor,ablation_no_fixation,ablation_static_fusion

@@ -1,0 +1,53 @@
+"""Medians of repeated timings, interleaved when several things are compared, and the machine's matmul rate.
+
+Every comparison the benchmarks report is a ratio of two medians taken in the same process, the repeats of the
+compared runners alternating (A, B, A, B, ...) so that a change in the machine's load affects both alike.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from collections.abc import Callable
+
+import torch
+
+
+def synchronize(device: torch.device) -> None:
+    """Wait for queued GPU work (timings of asynchronous CUDA calls would otherwise measure the launch only)."""
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def interleaved_medians(runners: dict[str, Callable[[], object]], repeats: int, device: torch.device,
+                        warmup: int = 1) -> dict[str, float]:
+    """Median seconds of each runner over ``repeats`` calls, taken in turn after ``warmup`` untimed calls."""
+    if repeats < 1:
+        raise ValueError(f"repeats must be >= 1, got {repeats}")
+    for _ in range(warmup):
+        for run in runners.values():
+            run()
+    synchronize(device)
+    times: dict[str, list[float]] = {name: [] for name in runners}
+    for _ in range(repeats):
+        for name, run in runners.items():
+            start = time.perf_counter()
+            run()
+            synchronize(device)
+            times[name].append(time.perf_counter() - start)
+    return {name: statistics.median(values) for name, values in times.items()}
+
+
+def median_seconds(run: Callable[[], object], repeats: int, device: torch.device, warmup: int = 1) -> float:
+    return interleaved_medians({"run": run}, repeats, device, warmup)["run"]
+
+
+def matmul_flops(n: int) -> int:
+    """Floating-point operations of one (n, n) @ (n, n) product."""
+    return 2 * n**3
+
+
+def matmul_runner(device: torch.device, n: int = 2048) -> Callable[[], object]:
+    """A float32 (n, n) @ (n, n) product: the reference rate that achieved GFLOP/s are compared with."""
+    a, b = torch.randn(n, n, device=device), torch.randn(n, n, device=device)
+    return lambda: a @ b
