@@ -64,6 +64,25 @@ def evaluate_runs(sweep: Path) -> tuple[dict, dict, dict]:
     return scored, summaries, reference
 
 
+def _items(configuration: str) -> list[str]:
+    return [] if configuration == "(defaults)" else configuration.split(",")
+
+
+def shared_overrides(groups: dict) -> list[str]:
+    """The overrides every configuration of the sweep has (listed once, not in each row's name)."""
+    sets = [set(_items(name)) for name in groups]
+    return sorted(set.intersection(*sets)) if len(sets) > 1 else []
+
+
+def distinct_overrides(groups: dict) -> dict:
+    """The groups renamed by what sets them apart (``experiment=drive`` rather than the whole command line)."""
+    common = set(shared_overrides(groups))
+    renamed = {",".join(i for i in _items(name) if i not in common) or "(defaults)": v for name, v in groups.items()}
+    if len(renamed) != len(groups):
+        raise ValueError(f"configurations collide once their shared overrides are dropped: {sorted(groups)}")
+    return renamed
+
+
 def bounds(dump: dict, seeds: int) -> dict:
     """{"random": {protocol: [metrics per seed]}, "oracle": {protocol: [metrics]}} on the sweep's test split."""
     out = {"random": {p: [] for p in PROTOCOLS}}
@@ -173,6 +192,7 @@ def main(argv: list[str] | None = None) -> int:
     scored, summaries, reference = evaluate_runs(args.sweep_dir)
     if not scored:
         raise SystemExit(f"{args.sweep_dir}: no results.json below it")
+    scored, summaries, common = distinct_overrides(scored), distinct_overrides(summaries), shared_overrides(scored)
     order = [k for k in LABELS if k in scored] + sorted(k for k in scored if k not in LABELS)
     seeds = max(len(v["corrected"]) for v in scored.values())
     rows = {name: scored[name] for name in order} | bounds(reference, seeds)
@@ -180,7 +200,7 @@ def main(argv: list[str] | None = None) -> int:
     figure = args.figure or args.out.parent / "results_curves.png"
     learning_curves({k: summaries[k] for k in order}, figure)
     n_test, n_pos = len(reference["labels"]), int(np.sum(reference["labels"]))
-    sweep_command = args.command or "drive-train --config-name bench -m hydra/launcher=local_parallel"
+    sweep_command = args.command or "OMP_NUM_THREADS=1 drive-train --config-name bench -m hydra/launcher=local_parallel"
     lines = [
         "# Results", "",
         "## Learning benchmark (synthetic `bench` preset)", "",
@@ -189,6 +209,7 @@ def main(argv: list[str] | None = None) -> int:
         "protocol, (d) `drive2021` (see `drive.evaluation.protocols.describe`). `random` is uniform scores (one "
         "seed per training seed), `oracle` scores exp(-time to collision / 1 s) from the simulator.", "",
         *table(labelled), "",
+        *([f"Every run: `{' '.join(common)}`.", ""] if common else []),
         f"![learning curves]({os.path.relpath(figure, args.out.parent)})", "",
         "### Targets", "", *targets(rows), "",
         "### How to regenerate", "",
