@@ -105,10 +105,32 @@ def pyr_up(images: Tensor, size: tuple[int, int], taps: Tensor) -> Tensor:
     b, c, h, w = images.shape
     if not (2 * h - 1 <= size[0] <= 2 * h and 2 * w - 1 <= size[1] <= 2 * w):
         raise ValueError(f"pyr_up: cannot upsample {h}x{w} to {tuple(size)}; expected {2 * h}x{2 * w} or one less")
+    if min(size) > 2:  # reflect padding throughout: the polyphase form gives the same numbers with less work
+        return _up_axis(_up_axis(images, taps, 3, size[1]), taps, 2, size[0])
     sparse = images.new_zeros(b, c, size[0], size[1])
     sparse[..., ::2, ::2] = images
     gain = (2.0 if size[0] > h else 1.0) * (2.0 if size[1] > w else 1.0)
     return blur(sparse, taps).mul_(gain)
+
+
+def _up_axis(x: Tensor, taps: Tensor, dim: int, n: int) -> Tensor:
+    """Zero insertion and blur x2 along ``dim`` (to ``n`` in {2h-1, 2h} samples, n > 2), computed per phase.
+
+    On the zero-filled grid, an even output ``2i`` sees the coarse samples i-1, i, i+1 through taps 0, 2, 4 and
+    an odd output ``2i+1`` sees i and i+1 through taps 1 and 3; so each phase is a short filter on the coarse
+    signal and no zeros are stored or multiplied. Reflect padding of the fine grid is, on the coarse grid, a
+    reflection at the start, a reflection at the end when ``n`` is odd (the last fine sample is a coarse one)
+    and a repetition of the last sample when ``n`` is even. The terms are added in the blur's order, so the
+    result is bit for bit that of the zero-filled blur.
+    """
+    h = x.shape[dim]
+    t0, t1, t2, t3, t4 = (2.0 * float(t) for t in taps)  # x2: the gain that restores the mean per axis
+    last = x.narrow(dim, h - 2, 1) if n % 2 == 1 else x.narrow(dim, h - 1, 1)
+    padded = torch.cat([x.narrow(dim, 1, 1), x, last], dim=dim)  # coarse samples -1 .. h
+    before, after = padded.narrow(dim, 0, h), padded.narrow(dim, 2, h)
+    even = (before * t0).add_(x, alpha=t2).add_(after, alpha=t4)
+    odd = (x * t1).add_(after, alpha=t3)
+    return torch.stack([even, odd], dim=dim + 1).flatten(dim, dim + 1).narrow(dim, 0, n)  # e0 o0 e1 o1 ...
 
 
 def laplacian_pyramid(images: Tensor, levels: int, taps: Tensor) -> tuple[list[Tensor], Tensor]:

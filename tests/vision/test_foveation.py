@@ -12,7 +12,15 @@ import torch
 import torch.nn.functional as F
 
 from drive.vision import Foveator, foveate
-from drive.vision.foveation import band_weights, default_sigma, foveate_per_sample, level_sizes
+from drive.vision.foveation import (
+    band_weights,
+    binomial_taps,
+    blur,
+    default_sigma,
+    foveate_per_sample,
+    level_sizes,
+    pyr_up,
+)
 
 H, W = 64, 96  # non-square on purpose, so a swapped (x, y) cannot pass
 
@@ -52,6 +60,19 @@ def test_unit_weights_reconstruct_input_exactly(size: tuple[int, int], levels: i
     out = foveate(images, fix, levels=levels, weights_one=True)
     assert out.shape == images.shape
     torch.testing.assert_close(out, images, atol=1e-5, rtol=0)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_pyr_up_is_the_zero_filled_blur_bit_for_bit(dtype: torch.dtype) -> None:
+    """pyr_up filters per phase; its definition is zero insertion, the 5x5 binomial blur (reflect) and x4."""
+    taps = binomial_taps(dtype)
+    for h, w in [(2, 3), (3, 2), (4, 5), (5, 8), (7, 7), (15, 36)]:
+        coarse = noise(2, h, w, dtype=dtype)
+        for size in [(2 * h - 1, 2 * w - 1), (2 * h - 1, 2 * w), (2 * h, 2 * w - 1), (2 * h, 2 * w)]:
+            sparse = coarse.new_zeros(2, 3, *size)
+            sparse[..., ::2, ::2] = coarse
+            expected = blur(sparse, taps) * 4.0
+            assert torch.equal(pyr_up(coarse, size, taps), expected), (h, w, size)
 
 
 def test_huge_sigma_is_almost_identity() -> None:
