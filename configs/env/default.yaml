@@ -15,3 +15,4 @@ anticipation_weight: 1.0
 fixation_weight: 1.0
 cache_memory_mb: 1024    # bottom-up maps and features of recent clips; 0 disables
 cache_dir: null          # optional on-disk cache (keyed by model and clip content)
+channels_last: true      # NHWC memory for the saliency network: faster convolutions, maps equal to ~1e-4

@@ -42,3 +42,5 @@ class EnvConfig:
     """Memory for bottom-up maps and features of recently seen clips (0 disables the cache)."""
     cache_dir: str | None = None
     """Optional folder for an on-disk cache of bottom-up results, keyed by model and clip content."""
+    channels_last: bool = True
+    """Run the saliency network on channels-last (NHWC) memory: faster convolutions, the same maps to ~1e-4."""

@@ -45,4 +45,5 @@ def make_observer(model: torch.nn.Module, config: EnvConfig, device: str = "cpu"
         config.cache_dir else None
     return AttentionObserver(model, fusion=config.fusion, rho=config.rho, margin=config.fusion_margin,
                              sigma=config.foveation_sigma, levels=config.foveation_levels,
-                             state_norm=config.state_norm, cache=cache, device=device)
+                             state_norm=config.state_norm, cache=cache, device=device,
+                             channels_last=config.channels_last)

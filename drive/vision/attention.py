@@ -142,19 +142,24 @@ class AttentionObserver:
         state_norm: L2-normalise each half of the state.
         cache: where bottom-up results are kept; None computes them afresh for every clip.
         chunk: frames per network call when computing a clip's bottom-up maps.
+        channels_last: run the network on NHWC memory (PyTorch's channels-last format), which its convolution
+            kernels run faster on (1.1-1.3x on a CPU); the numbers differ from the default layout in the last
+            digits (about 1e-4), so cached maps are keyed by the layout too.
     """
 
     def __init__(self, model: torch.nn.Module, fusion: str = "dynamic", rho: float = 0.97, margin: float = 0.5,
                  sigma: float | None = None, levels: int = 5, state_norm: bool = True,
-                 cache: BottomUpCache | None = None, device: str | torch.device = "cpu", chunk: int = 16):
+                 cache: BottomUpCache | None = None, device: str | torch.device = "cpu", chunk: int = 16,
+                 channels_last: bool = True):
         if fusion not in FUSIONS:
             raise ValueError(f"fusion must be one of {FUSIONS}, got {fusion!r}")
         self.device = torch.device(device)
-        self.model = model.to(self.device).eval()
+        self.memory_format = torch.channels_last if channels_last else torch.contiguous_format
+        self.model = model.to(self.device, memory_format=self.memory_format).eval()
         self.foveator = Foveator(sigma=sigma, levels=levels).to(self.device)
         self.fusion, self.rho, self.margin = fusion, rho, margin
         self.state_norm, self.cache, self.chunk = state_norm, cache, chunk
-        self.fingerprint = model_fingerprint(self.model)
+        self.fingerprint = model_fingerprint(self.model) + ("-nhwc" if channels_last else "")
 
     @property
     def state_dim(self) -> int:
@@ -162,9 +167,10 @@ class AttentionObserver:
 
     @torch.no_grad()
     def saliency(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Min-max normalised saliency (B, 1, h, w) and bottom features (B, C, h, w) of (B, 3, H, W) images."""
-        maps, features = self.model(images)
-        return minmax(maps), features
+        """Min-max normalised saliency (B, 1, h, w) and bottom features (B, C, h, w) of (B, 3, H, W) images
+        (returned contiguous, whatever layout the network ran in)."""
+        maps, features = self.model(images.contiguous(memory_format=self.memory_format))
+        return minmax(maps.contiguous()), features.contiguous()
 
     @torch.no_grad()
     def bottom_up(self, frames: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:

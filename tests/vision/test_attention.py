@@ -73,3 +73,22 @@ def test_keys_depend_on_model_weights_and_frame_content():
     assert frames_key(frames, before) != frames_key(changed, before)
     assert frames_key(frames, before) != frames_key(frames, "other-model")
     assert frames_key(frames, before) == frames_key(frames.copy(), before)
+
+
+def test_channels_last_observer_matches_the_default_layout():
+    from drive.vision.attention import AttentionObserver
+    from drive.vision.saliency import build_saliency_model
+
+    torch.manual_seed(0)
+    model = build_saliency_model("light")
+    plain = build_saliency_model("light")
+    plain.load_state_dict(model.state_dict())
+    fast = AttentionObserver(model, channels_last=True)
+    slow = AttentionObserver(plain, channels_last=False)
+    assert fast.model.int_conv.weight.is_contiguous(memory_format=torch.channels_last)
+    frames = np.random.default_rng(0).integers(0, 256, (3, 48, 112, 3), dtype=np.uint8)
+    (maps_fast, feats_fast), (maps_slow, feats_slow) = fast.bottom_up(frames), slow.bottom_up(frames)
+    assert maps_fast.is_contiguous() and feats_fast.is_contiguous()  # what the cache stores and reductions read
+    torch.testing.assert_close(maps_fast, maps_slow, atol=1e-3, rtol=0)
+    torch.testing.assert_close(feats_fast, feats_slow, atol=1e-3, rtol=1e-3)
+    assert fast.fingerprint != slow.fingerprint  # maps of one layout are never served to the other
