@@ -40,11 +40,21 @@ class Setting:
     batch: int
     frames: int
     """Frames per clip of the benchmark's clips (each episode has ``frames - 1`` steps)."""
+    max_repeats: int | None = None
+    """Caps on the repeats and on the timed training steps (a CPU takes seconds per 480x640 MLNet batch, whose
+    medians need fewer samples)."""
+    max_steps: int | None = None
+
+    def repeats(self, asked: int) -> int:
+        return asked if self.max_repeats is None else max(1, min(asked, self.max_repeats))
+
+    def steps(self, asked: int) -> int:
+        return asked if self.max_steps is None else max(1, min(asked, self.max_steps))
 
 
 SETTINGS = {
     "synthetic": Setting("light", (120, 288), 4, 12),
-    "drive": Setting("mlnet", (480, 640), 5, 4),
+    "drive": Setting("mlnet", (480, 640), 5, 4, max_repeats=3, max_steps=4),
 }
 QUICK_SETTINGS = {  # the same code paths on tiny frames, for tests and a first look
     "synthetic": Setting("light", (48, 96), 2, 5),
@@ -74,6 +84,7 @@ def idle(device: str = "cpu") -> dict:
 def vision(setting_name: str, device: str = "cpu", repeats: int = 5, quick: bool = False) -> dict:
     """Foveation, saliency forward against matmul, and env steps with and without the bottom-up cache."""
     s, dev = setting(setting_name, quick), torch.device(device)
+    repeats = s.repeats(repeats)
     seed_everything(0)
     model = build_saliency_model(s.model).to(dev).eval()
     images = torch.rand(s.batch, 3, *s.size, device=dev)
@@ -97,7 +108,7 @@ def vision(setting_name: str, device: str = "cpu", repeats: int = 5, quick: bool
     gflops = flops / times["forward"] / 1e9
     return {
         "model": s.model, "frame_size": list(s.size), "batch": s.batch, "frames_per_clip": s.frames,
-        "channels_last": cached.memory_format == torch.channels_last, "matmul_gflops": matmul,
+        "channels_last": cached.memory_format == torch.channels_last, "repeats": repeats, "matmul_gflops": matmul,
         "foveation_fps": s.batch / times["foveation"], "foveation_loop_fps": s.batch / times["foveation_loop"],
         "foveation_speedup": times["foveation_loop"] / times["foveation"],
         "foveation_ms": 1000 * times["foveation"],
@@ -223,6 +234,7 @@ def training(setting_name: str, device: str = "cpu", repeats: int = 3, steps: in
     ``updates_per_step``), through the training loop's own step function, with the bottom-up cache warm as it
     is after the first epoch. Beside it, the env alone in the same run, so the share of the updates shows."""
     s, dev = setting(setting_name, quick), torch.device(device)
+    repeats, steps = s.repeats(repeats), s.steps(steps)
     seed_everything(0)
     model = build_saliency_model(s.model).to(dev).eval()
     env_cfg = EnvConfig()
@@ -254,7 +266,7 @@ def training(setting_name: str, device: str = "cpu", repeats: int = 3, steps: in
     updates_per_call = (agent.updates - updates_before) / (repeats + 1)
     return {
         "model": s.model, "frame_size": list(s.size), "batch": s.batch, "agent": cfg.agent.variant,
-        "updates_per_step": cfg.agent.updates_per_step,
+        "updates_per_step": cfg.agent.updates_per_step, "repeats": repeats, "steps": steps,
         "train_env_steps_per_s": steps * s.batch / times["train"],
         "train_updates_per_s": updates_per_call / times["train"],
         "env_only_steps_per_s": steps * s.batch / times["env"],
