@@ -188,6 +188,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("docs/results.md"))
     parser.add_argument("--figure", type=Path, default=None, help="default: <out folder>/results_curves.png")
     parser.add_argument("--command", default=None, help="the sweep command to print (default: configs/bench.yaml's)")
+    parser.add_argument("--note", default=None, help="a paragraph to add under the commands (e.g. about versions)")
     args = parser.parse_args(argv)
     scored, summaries, reference = evaluate_runs(args.sweep_dir)
     if not scored:
@@ -221,6 +222,7 @@ def main(argv: list[str] | None = None) -> int:
         + (f" --speed {args.speed}" if args.speed else ""),
         "```", "",
         f"Machine: {machine_line({k: summaries[k] for k in order})}.", "",
+        *([args.note, ""] if args.note else []),
     ]
     if args.speed:
         from drive.cli.bench import markdown as speed_markdown
@@ -228,6 +230,9 @@ def main(argv: list[str] | None = None) -> int:
         report = json.loads(args.speed.read_text())
         lines += ["## Speed (`drive-bench`)", "", speed_markdown(report), "",
                   f"Regenerate: `drive-bench --device {report['device']}`.", ""]
+        if not report.get("gpu"):
+            lines += ["No GPU was available where these figures were measured, so there is no GPU table yet; "
+                      "`drive-bench --device cuda` makes the same table on one.", ""]
     atomic_write_text(args.out, "\n".join(lines))
     print("\n".join(lines))
     print(f"written to {args.out} and {figure}")

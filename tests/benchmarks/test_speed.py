@@ -94,3 +94,13 @@ def test_markdown_lays_out_every_section():
     assert "synthetic: light 8x16 B=2" in text and "drive: mlnet 8x16 B=2" in text
     assert "| stable-baselines3 SAC | not installed | |" in text
     assert "end-to-end" not in text  # no training section measured, no empty table
+
+
+@pytest.mark.gpu
+def test_cuda_table(tmp_path):
+    if not torch.cuda.is_available():
+        pytest.skip("needs a CUDA device")
+    out = tmp_path / "speed.json"
+    assert bench.main(["--device", "cuda", "--quick", "--repeats", "1", "--updates", "5", "--out", str(out)]) == 0
+    report = json.loads(out.read_text())
+    assert report["gpu"] and report["sections"]["vision/drive"]["peak_cuda_mb"] > 0

@@ -74,9 +74,15 @@ def test_runs_are_grouped_by_overrides_without_the_seed(tmp_path):
 
 def test_results_table_from_a_sweep(tmp_path):
     sweep = fake_sweep(tmp_path / "sweep")
-    out = tmp_path / "docs" / "results.md"
-    assert script().main([str(sweep), "--out", str(out)]) == 0
+    out, speed = tmp_path / "docs" / "results.md", tmp_path / "speed.json"
+    vision = {"model": "light", "frame_size": [8, 16], "batch": 2, "step_over_forward": 1.25, "peak_rss_mb": 400.0}
+    sections = {"idle": {"peak_rss_mb": 300.0}, "vision/synthetic": vision}
+    speed.write_text(json.dumps({"device": "cpu", "cpu": "Test CPU", "threads": 2, "torch": "x", "quick": False,
+                                 "gpu": None, "sections": sections}))
+    assert script().main([str(sweep), "--out", str(out), "--speed", str(speed), "--note", "A note."]) == 0
     text = out.read_text()
+    assert "| env step / saliency forward | 1.25 |" in text and "No GPU was available" in text
+    assert "\nA note.\n" in text
     rows = {line.split(" | ")[0].lstrip("| "): line for line in text.splitlines() if line.startswith("| ")}
     drive, sl = rows["DRIVE: sac_rae, dynamic fusion"], rows["sl (supervised losses only)"]
     assert drive.startswith("| DRIVE: sac_rae, dynamic fusion | 3 | 1.000 ± 0.000 |")
