@@ -133,6 +133,8 @@ def learning_curves(summaries: dict, path: Path) -> None:
             half = np.nan_to_num(np.array([s["half_width"] for s in stats]))
             ax.plot(x, mean, marker="o", label=LABELS.get(name, name))
             ax.fill_between(x, mean - half, mean + half, alpha=0.15)
+    for ax in axes:
+        ax.xaxis.get_major_locator().set_params(integer=True)
     axes[0].set(xlabel="epoch", ylabel="validation AUC (videos)", title="validation AUC, corrected protocol")
     axes[1].set(xlabel="epoch", ylabel="validation mTTA (s)", title="validation mTTA, corrected protocol")
     axes[0].legend(fontsize=7, loc="lower right")
