@@ -195,7 +195,8 @@ def main(argv: list[str] | None = None) -> int:
     scored, summaries, reference = evaluate_runs(args.sweep_dir)
     if not scored:
         raise SystemExit(f"{args.sweep_dir}: no results.json below it")
-    scored, summaries, common = distinct_overrides(scored), distinct_overrides(summaries), shared_overrides(scored)
+    common = shared_overrides(scored)
+    scored, summaries = distinct_overrides(scored), distinct_overrides(summaries)
     order = [k for k in LABELS if k in scored] + sorted(k for k in scored if k not in LABELS)
     seeds = max(len(v["corrected"]) for v in scored.values())
     rows = {name: scored[name] for name in order} | bounds(reference, seeds)

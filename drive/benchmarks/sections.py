@@ -30,7 +30,7 @@ from ..training.rollout import start
 from ..vision.attention import AttentionObserver, BottomUpCache
 from ..vision.foveation import Foveator, foveate_per_sample
 from ..vision.saliency import build_saliency_model, count_conv_macs
-from .timing import interleaved_medians, matmul_flops, matmul_runner, synchronize
+from .timing import MATMUL_FLOPS, interleaved_medians, matmul_runner, synchronize
 
 
 @dataclass(frozen=True)
@@ -104,7 +104,7 @@ def vision(setting_name: str, device: str = "cpu", repeats: int = 5, quick: bool
     episodes = interleaved_medians({"cached": lambda: _episode(dataset, cached, s.batch),
                                     "uncached": lambda: _episode(dataset, uncached, s.batch)}, repeats, dev)
     frames = s.batch * (s.frames - 1)
-    matmul = matmul_flops(2048) / times["matmul"] / 1e9
+    matmul = MATMUL_FLOPS / times["matmul"] / 1e9
     gflops = flops / times["forward"] / 1e9
     return {
         "model": s.model, "frame_size": list(s.size), "batch": s.batch, "frames_per_clip": s.frames,

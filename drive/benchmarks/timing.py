@@ -38,16 +38,12 @@ def interleaved_medians(runners: dict[str, Callable[[], object]], repeats: int, 
     return {name: statistics.median(values) for name, values in times.items()}
 
 
-def median_seconds(run: Callable[[], object], repeats: int, device: torch.device, warmup: int = 1) -> float:
-    return interleaved_medians({"run": run}, repeats, device, warmup)["run"]
+MATMUL_N = 2048
+MATMUL_FLOPS = 2 * MATMUL_N**3
+"""Floating-point operations of the reference product."""
 
 
-def matmul_flops(n: int) -> int:
-    """Floating-point operations of one (n, n) @ (n, n) product."""
-    return 2 * n**3
-
-
-def matmul_runner(device: torch.device, n: int = 2048) -> Callable[[], object]:
-    """A float32 (n, n) @ (n, n) product: the reference rate that achieved GFLOP/s are compared with."""
-    a, b = torch.randn(n, n, device=device), torch.randn(n, n, device=device)
+def matmul_runner(device: torch.device) -> Callable[[], object]:
+    """A float32 (N, N) @ (N, N) product: the reference rate that achieved GFLOP/s are compared with."""
+    a, b = (torch.randn(MATMUL_N, MATMUL_N, device=device) for _ in range(2))
     return lambda: a @ b

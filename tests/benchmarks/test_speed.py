@@ -11,7 +11,7 @@ import torch
 
 from drive.benchmarks import sections
 from drive.benchmarks.isolation import peak_rss_mb, run_isolated
-from drive.benchmarks.timing import interleaved_medians, median_seconds
+from drive.benchmarks.timing import interleaved_medians
 from drive.cli import bench
 
 CPU = torch.device("cpu")
@@ -30,7 +30,7 @@ def test_interleaved_medians_order_the_runners_and_take_turns():
     assert calls == ["short", "long"] * 4  # one warm-up round, then the repeats in turn
     assert times["long"] > 3 * times["short"] and times["short"] >= 0.002
     with pytest.raises(ValueError, match="repeats"):
-        median_seconds(lambda: None, 0, CPU)
+        interleaved_medians({"run": lambda: None}, 0, CPU)
 
 
 def test_a_section_runs_in_its_own_process_and_reports_its_memory():
