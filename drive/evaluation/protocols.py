@@ -11,7 +11,9 @@ so the numbers of one paper cannot be compared with another's. This module compu
 * ``"dsa2016"``: ``evaluation()`` of the original DSA-RNN (``accident.py``).
 
 ``describe(name)`` returns the written-out definition of a protocol (its docstring); ``PROTOCOLS`` maps each name to
-a function with the signature of ``evaluate`` less ``protocol``.
+a function with the signature of ``evaluate`` less ``protocol``; ``PROTOCOL_NAMES`` lists the names. All of these are
+also importable from ``drive.evaluation`` (``from drive.evaluation import evaluate``), a light import: NumPy and
+scikit-learn only.
 
 Inputs (shared by every protocol)
 ---------------------------------
@@ -78,7 +80,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from sklearn.metrics import average_precision_score, roc_auc_score
 
-__all__ = ["PROTOCOLS", "corrected", "describe", "drive2021", "dsa2016", "evaluate", "ustring2020"]
+__all__ = ["PROTOCOLS", "PROTOCOL_NAMES", "corrected", "describe", "drive2021", "dsa2016", "evaluate", "ustring2020"]
 
 Metrics = dict[str, Any]
 
@@ -317,21 +319,29 @@ class _ReferenceCurve:
 
 
 def _reference_curve(
-    precision: np.ndarray, recall: np.ndarray, time: np.ndarray | None, *, drop_smallest_recall: bool
+    precision: np.ndarray,
+    recall: np.ndarray,
+    time: np.ndarray | None,
+    *,
+    drop_smallest_recall: bool,
+    stable: bool = True,
 ) -> _ReferenceCurve:
     """The unique-recall grouping and trapezoid area shared by DSA-RNN, UString/DSTA and DRIVE.
 
-    Points are sorted by recall with a **stable** sort, so ties stay in threshold order (ascending). The references
-    call ``np.argsort`` with its default kind, whose tie order NumPy does not specify; a stable order makes the
-    last group's "first element" the lowest threshold at the largest recall.
+    Points are sorted by recall. With ``stable`` (drive2021, dsa2016) the sort is stable, so ties stay in threshold
+    order (ascending) and the last group's "first element" is the lowest threshold at the largest recall. The
+    references call ``np.argsort`` with its default kind, which is not stable and whose tie order NumPy does not
+    specify (it depends on the NumPy version and the CPU's SIMD sort); ``stable=False`` makes that very call, so on
+    the reference's own array (ustring2020 passes it) the same tied element comes first.
 
     * Group the points by unique recall (``np.unique(..., return_index=True)`` gives each group's first index).
-    * ``drop_smallest_recall`` (DRIVE, B22): remove the smallest unique recall unless it is the only one.
+    * ``drop_smallest_recall`` (DRIVE, B22; UString for its zero rows): remove the smallest unique recall unless it
+      is the only one.
     * Every group but the last takes the maximum precision (and time) over its points; the **last** group takes its
       first point's values only (B22; the same code in UString and DSA-RNN).
     * AP = P_0 * R_0 (if R_0 != 0) + sum over i >= 1 of (P_{i-1} + P_i) / 2 * (R_i - R_{i-1}); no extension to R = 1.
     """
-    order = np.argsort(recall, kind="stable")
+    order = np.argsort(recall, kind="stable") if stable else np.argsort(recall)  # the references' default kind
     p, r = precision[order], recall[order]
     t = None if time is None else time[order]
     _, first = np.unique(r, return_index=True)
@@ -496,10 +506,23 @@ def _ustring2020(data: _Clips, opts: dict[str, Any]) -> Metrics:
     recall = tp[kept] / n_pos  # can exceed 1 when negatives count as TPs (th = 0)
     time = 1.0 - rel[kept] / tp[kept]  # 1 - mean_i(t_i / toa_i): relative to each clip's own toa
 
-    # The reference keeps these in zero-initialised arrays sized by the number of frames and drops the first
-    # unique recall, i.e. the zero rows. The kept points all have recall > 0, so no zero row is created and none
-    # is dropped (see the protocol's docstring for the inputs on which the reference itself would fail).
-    curve = _reference_curve(precision, recall, time, drop_smallest_recall=False)
+    # The reference writes the kept points, in threshold order, into zero-initialised arrays with one row per
+    # evaluated frame, sorts them with np.argsort's default (unstable) kind and drops the first unique recall, i.e.
+    # the zero rows (every kept point has recall > 0). The tie order of that sort decides which point the last
+    # group takes, so the same array is rebuilt and the same call made. When there are not more frames than kept
+    # points the reference fails or drops a real point; there the points are used as they are, ordered stably.
+    n_frames = int(sum(e.size for e in evaluated))
+    n_kept = precision.size
+    if n_kept < n_frames:
+
+        def rows(values: np.ndarray) -> np.ndarray:
+            out = np.zeros(n_frames)
+            out[:n_kept] = values
+            return out
+
+        curve = _reference_curve(rows(precision), rows(recall), rows(time), drop_smallest_recall=True, stable=False)
+    else:
+        curve = _reference_curve(precision, recall, time, drop_smallest_recall=False)
     assert curve.time is not None
     mtta = float(np.mean(curve.time)) * total_seconds  # mean over unique recalls, times the clip length
     tta_r80 = float(curve.time[_nearest_to_r80(curve.recall)]) * total_seconds
@@ -819,9 +842,14 @@ ustring2020 = _protocol_function(
     * P = TP / predicted, R = TP / positives, Time = 1 - mean over TP videos of (first TP step / toa_i), relative to
       each clip's own toa (a TP negative, possible only at th = 0, uses toa = T + 1 as UString's loaders set, with
       first step 0). A threshold with no predicted video, or no TP video, is skipped.
-    * Points sorted by recall (stable), grouped by unique recall: each group takes the maximum P and Time, the
-      **last group its first point's** P and Time (the lowest threshold, where Time = 1). AP = P_0 R_0 + trapezoids,
-      not extended to R = 1.
+    * The kept points go, in threshold order, into zero-initialised P / R / Time arrays with one row per evaluated
+      frame (the rows left over stay 0). These are sorted by recall with ``np.argsort``'s **default kind**, grouped
+      by unique recall, and the first group (the zero rows) is dropped. Each group takes the maximum P and Time;
+      the **last group takes the P and Time of its point that the sort puts first**. That sort is not stable: among
+      the tied recalls of the last group its first point is generally not the lowest threshold, and which one it
+      is depends on NumPy's sort (its version and the CPU's SIMD sort). The same call is made on the same array,
+      so the numbers are the reference's on the same NumPy and machine (and vary across them as the reference's
+      do). AP = P_0 R_0 + trapezoids, not extended to R = 1.
     * ``ap``: that area. ``mtta``: mean Time over the unique-recall points times total_seconds (the whole clip
       length, not toa/fps: the survey's scale error). ``tta_r80``: Time at the recall nearest 0.8 (argmin
       |R - 0.8|, the lower recall on a tie, no interpolation) times total_seconds. ``p_at_r80`` (DSTA
@@ -829,11 +857,11 @@ ustring2020 = _protocol_function(
 
     Choices where the code leaves the outcome open or fails, documented here:
 
-    * UString keeps P/R/Time in zero-initialised arrays of length (number of evaluated frames) and drops the first
-      unique recall, meant to be these zero rows. On real datasets there are always zero rows left, and the result
-      equals the points above. The reference fails (IndexError) when more thresholds have a TP than there are
-      frames (the small dumps of the tests), and drops a real point when the counts are exactly equal; this module
-      behaves as on real data in both cases.
+    * The dropped first unique recall is meant to be the zero rows, and on real datasets there are always zero
+      rows left. When no row is left, i.e. at least as many thresholds are kept as there are evaluated frames (tiny
+      dumps only), the reference fails (IndexError, more thresholds than frames) or drops its smallest real recall
+      (exactly as many); this module then keeps every point and sorts them stably, so the last group takes its
+      lowest threshold.
     * A positive with toa = 0 makes the reference's ``np.min`` of an empty slice fail; here it just has no frame.
     * ``p_at_r80`` is 0 when no recall reaches 0.8 (DSTA raises IndexError). If no threshold is kept at all
       (impossible with both classes present), every metric is 0.
@@ -874,6 +902,9 @@ PROTOCOLS: dict[str, Callable[..., Metrics]] = {
     "dsa2016": dsa2016,
 }
 """Protocol name -> function with the signature of ``evaluate`` less ``protocol``."""
+
+PROTOCOL_NAMES: tuple[str, ...] = tuple(PROTOCOLS)
+"""The protocol names, the default (``"corrected"``) first."""
 
 
 def describe(protocol: str) -> str:

@@ -132,6 +132,8 @@ def test_ustring2020_dataset_a():
     #   (0.45, 0.65]    1   2          1/2   1/3   1/2
     #   (0.65, 0.85]    1   1          1     1/3   1 - 3/4 = 1/4
     #   above 0.85: no predicted positive, skipped
+    # 801 kept thresholds but 21 evaluated frames: the reference would fail (IndexError), so the module keeps every
+    # point and sorts them stably (see the protocol's choices): the last group's first point is th = 0.05.
     # Groups: R 1/3 -> P 1, Time 1/2; R 2/3 -> P 1/2, Time 1/2; R 1 (last, first point th = 0.05) -> P 3/5, Time 1.
     # AP = 1 * 1/3 + (1 + 1/2)/2 * 1/3 + (1/2 + 3/5)/2 * 1/3 = 1/3 + 1/4 + 11/60 = 23/30.
     # mTTA = mean(1/2, 1/2, 1) * 3 s = 2.0 s (corrected gives 7/9 s on the same dump).
@@ -139,6 +141,59 @@ def test_ustring2020_dataset_a():
     result = evaluate(A, A_LABELS, A_TOAS, A_FPS, protocol="ustring2020")
     check(result, {"ap": Fr(23, 30), "mtta": 2.0, "tta_r80": 1.5, "p_at_r80": Fr(3, 5)})
     assert set(result) == {"protocol", "n_videos", "n_positives", "ap", "mtta", "tta_r80", "p_at_r80"}
+
+
+def test_ustring2020_last_group_point_is_the_reference_argsort_pick():
+    # UString's evaluation() on a dump it accepts (fewer kept thresholds than evaluated frames). Scores sit in
+    # [0.990, 1.0) so that its fixed 0.001 grid has few thresholds: score = 0.990 + u / 1000, u given below, the
+    # grid is th_k = 0.990 + k / 1000, k = 0 .. 10 (NumPy's arange gives 11 values, the last ~1.0), and a half-unit
+    # u never equals a threshold. fps 2, T = 6: total_seconds = 3.
+    #   step:      0    1    2    3  | 4    5
+    #   p0 toa 4   0.5  2.5  4.5  6.5 | 8.5  3.5
+    #   p1 toa 4   1.5  0.5  3.5  0.5 | 9.5  0.5
+    #   n0         0    1.5  2.5  1.5  0.5  0.5     (min score u = 0: the grid starts at 0.990 = th_0 exactly)
+    #   n1         5.5  5.5  5.5  5.5  5.5  5.5     (all scores equal)
+    u = np.array(
+        [
+            [0.5, 2.5, 4.5, 6.5, 8.5, 3.5],
+            [1.5, 0.5, 3.5, 0.5, 9.5, 0.5],
+            [0.0, 1.5, 2.5, 1.5, 0.5, 0.5],
+            [5.5, 5.5, 5.5, 5.5, 5.5, 5.5],
+        ]
+    )
+    scores = 0.990 + u / 1000
+    # Evaluated frames: p0 and p1 their 4 pre-accident frames, n0 and n1 all 6: n_frames = 20, the length of the
+    # reference's zero-initialised Precision / Recall / Time arrays.
+    # First step with u >= k: p0 0 (k = 0), 1 (k 1-2), 2 (k 3-4), 3 (k 5-6), none from k = 7 (max 6.5);
+    # p1 0 (k 0-1), 2 (k 2-3), none from k = 4 (max 3.5). n0 alarms for k <= 2 (max 2.5), n1 for k <= 5.
+    #   k   TP  predicted  P     R     Time = 1 - mean over TP videos of (first step / toa)
+    #   0   2   4          1/2   1     1 - (0/4 + 0/4)/2 = 1
+    #   1   2   4          1/2   1     1 - (1/4 + 0/4)/2 = 7/8
+    #   2   2   4          1/2   1     1 - (1/4 + 2/4)/2 = 5/8
+    #   3   2   3          2/3   1     1 - (2/4 + 2/4)/2 = 1/2
+    #   4   1   2          1/2   1/2   1 - 2/4 = 1/2
+    #   5   1   2          1/2   1/2   1 - 3/4 = 1/4
+    #   6   1   1          1     1/2   1/4
+    #   7-10: no video predicted positive (Tp_Fp = 0): `continue`, no row written.
+    # Rows 0-6 hold these points in threshold order, rows 7-19 stay 0.
+    recall_rows = np.array([1, 1, 1, 1, 1 / 2, 1 / 2, 1 / 2] + [0] * 13)
+    precision_rows = [Fr(1, 2), Fr(1, 2), Fr(1, 2), Fr(2, 3)]
+    time_rows = [Fr(1), Fr(7, 8), Fr(5, 8), Fr(1, 2)]
+    # np.argsort(Recall) (default kind) puts the 13 zero rows first, then rows 4-6 (R = 1/2), then rows 0-3 (R = 1).
+    # np.unique(..., return_index=1)[1][1:] drops the zero group. Group R = 1/2 takes its max: P 1, Time 1/2.
+    # The last group (R = 1) takes its FIRST row in argsort order. The default sort is not stable and its tie order
+    # is NumPy's (SIMD sorting networks on recent x86 CPUs), so the test asks it, on the reference's very array,
+    # exactly as the reference does. A stable order would give row 0 (P 1/2, Time 1); on AVX-512 it is row 3.
+    last = int(np.argsort(recall_rows)[13 + 3])
+    assert last in (0, 1, 2, 3)
+    p_last, t_last = precision_rows[last], time_rows[last]
+    # AP = P_0 R_0 + (P_0 + P_1)/2 (R_1 - R_0) = 1 * 1/2 + (1 + p_last)/2 * 1/2 (row 3: 11/12; row 0: 7/8).
+    ap = Fr(1, 2) + (1 + p_last) / 2 * Fr(1, 2)
+    # mTTA = mean(1/2, t_last) * 3 s (row 3: 1.5 s; row 0: 2.25 s).
+    mtta = (Fr(1, 2) + t_last) / 2 * 3
+    # TTA@R80: |1/2 - 0.8| = 0.3 > |1 - 0.8| = 0.2 -> R = 1: t_last * 3 s. P@R80: first R >= 0.8 is 1 -> p_last.
+    result = evaluate(scores, [1, 1, 0, 0], [4, 4, -1, -1], 2.0, protocol="ustring2020")
+    check(result, {"ap": ap, "mtta": mtta, "tta_r80": t_last * 3, "p_at_r80": p_last})
 
 
 def test_dsa2016_dataset_a():
@@ -237,7 +292,8 @@ def test_ustring2020_ragged_needs_total_seconds():
     #   (0.15, 0.35]    1   3          1/3   1/2   1 - 1/3 = 2/3
     #   (0.35, 0.55]    1   2          1/2   1/2   2/3
     #   (0.55, 0.65]    0 TP: skipped; above 0.65 nothing predicted: skipped
-    # One group R = 1/2, and it is the last: its first point (P 1/3, Time 1), not its max P 1/2.
+    # One group R = 1/2, and it is the last: its first point (P 1/3, Time 1), not its max P 1/2 (501 kept
+    # thresholds, 13 evaluated frames: no zero row, so the points are sorted stably and th = 0.05 comes first).
     # AP = 1/3 * 1/2 = 1/6; mTTA = 1 * 5 = 5 s; TTA@R80 = 5 s (the only point); P@R80 = 0 (recall never >= 0.8).
     result = evaluate(B, B_LABELS, B_TOAS, B_FPS, protocol="ustring2020", total_seconds=5.0)
     check(result, {"ap": Fr(1, 6), "mtta": 5.0, "tta_r80": 5.0, "p_at_r80": 0.0})
