@@ -5,18 +5,39 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+from pathlib import Path
 
-from ..data import DatasetError, detect_format, open_dataset
+from ..data import DatasetError, open_dataset
+from ..data.registry import describe_nested, layouts_at, nested_layouts
 from ..data.summary import format_summary, summarize
 from ..data.validate import VALIDATORS, validate
 
+VERBS = {"validate": "validate", "summary": "summarise"}
 
-def _format(root: str, name: str) -> str:
+
+def _format(root: str, name: str, command: str) -> str:
+    """The layout to read: ``name``, or the one found at ``root`` when ``name`` is ``auto``.
+
+    The messages suggest this command's ``--format`` option; a folder that holds datasets in subfolders (what
+    ``drive-synth`` writes) gets them named, with the command to run on each.
+    """
     if name != "auto":
         return name
-    chosen = detect_format(root)
-    print(f"{root}: detected the {chosen} layout", file=sys.stderr)
-    return chosen
+    if not Path(root).is_dir():
+        raise DatasetError(root, "dataset root is not a folder")
+    found = layouts_at(root)
+    if len(found) == 1:
+        print(f"{root}: detected the {found[0]} layout", file=sys.stderr)
+        return found[0]
+    choices = f"pass --format, one of {sorted(VALIDATORS)}"
+    if found:
+        raise DatasetError(root, f"found several layouts ({', '.join(found)}); {choices}")
+    nested = nested_layouts(root)
+    if nested:
+        each = "each" if len(nested) > 1 else "it"
+        raise DatasetError(root, f"{describe_nested(nested)}; {VERBS[command]} {each}, e.g. drive-data {command} "
+                                 f"{nested[0][0]}")
+    raise DatasetError(root, f"found no known layout; {choices}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -33,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     try:
-        fmt = _format(args.root, args.format)
+        fmt = _format(args.root, args.format, args.command)
         if args.command == "validate":
             problems = validate(args.root, fmt)
             for line in problems:

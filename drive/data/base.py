@@ -67,17 +67,29 @@ def parse_point(path: Path | str, text: str, line: int) -> tuple[float, float]:
     return x, y
 
 
+BYTE_ORDER_MARK = "\ufeff"
+
+
 def read_lines(path: Path) -> list[str]:
+    """The lines of a UTF-8 text file; a leading byte-order mark (some editors write one) is dropped."""
     if not path.is_file():
         raise DatasetError(path, "file not found")
     try:
-        return path.read_text().splitlines()
+        return path.read_text(encoding="utf-8-sig").splitlines()
     except (OSError, UnicodeDecodeError) as err:
         raise DatasetError(path, f"cannot read: {err}") from None
 
 
 def safe_join(root: Path, relative: str, where: str, line: int | None = None) -> Path:
-    """``root / relative``, refusing absolute paths and paths that escape ``root`` (``../``)."""
+    """``root / relative``, refusing absolute paths and paths that escape ``root`` (``../``).
+
+    A byte-order mark inside an id (a second file pasted into a list, a spreadsheet cell) is named as such
+    rather than left to show up, invisible, in a "file not found" path.
+    """
+    if BYTE_ORDER_MARK in relative:
+        where_in = "starts with" if relative.startswith(BYTE_ORDER_MARK) else "holds"
+        raise DatasetError(where, f"id {relative!r} {where_in} a UTF-8 byte-order mark (U+FEFF); save the file "
+                                  "as UTF-8 without one", line)
     if not relative or Path(relative).is_absolute() or ".." in Path(relative).parts or "\\" in relative:
         raise DatasetError(where, f"id {relative!r} is empty, absolute or escapes the dataset root", line)
     return root / relative
@@ -170,6 +182,15 @@ class VideoClipDataset(Dataset, ABC):
     ) -> tuple[np.ndarray, np.ndarray]:
         """(T, 2) float32 (x, y) source pixels and a (T,) bool mask; no fixations by default."""
         return np.zeros((len(indices), 2), np.float32), np.zeros(len(indices), bool)
+
+    def frames_path(self, record: ClipRecord) -> str:
+        """The file or folder holding the record's frames, to name the clip in messages."""
+        return record.source
+
+    def source_size(self, record: ClipRecord) -> tuple[int, int]:
+        """(H, W) of the record's source frames, before any transform. Readers override this to read one
+        frame's size without decoding the clip; this fallback decodes the clip's first frame."""
+        return tuple(self.read_frames(record, np.array([record.start]))[0].shape[1:3])
 
     def risk_path(self, record: ClipRecord) -> Path | None:
         """Where a synthetic dataset keeps the record's ground-truth risk (one value per video frame)."""

@@ -24,7 +24,7 @@ import numpy as np
 from .base import ClipRecord, VideoClipDataset
 from .clip import Clip, FeatureClip
 from .errors import DatasetError
-from .video import read_frames, write_video
+from .video import read_frames, video_size, write_video
 
 SPLITS = ("training", "testing")
 SPLIT_ALIASES = {"train": "training", "test": "testing"}
@@ -82,6 +82,12 @@ class DadDataset(VideoClipDataset):
 
     def read_frames(self, record, indices):
         return read_frames(record.meta["path"], indices), self.fps
+
+    def frames_path(self, record):
+        return record.meta["path"]
+
+    def source_size(self, record):
+        return video_size(record.meta["path"])
 
 
 def write_dad_video(root: str | Path, split: str, name: str, clip: Clip, codec: str | None = None) -> Path:

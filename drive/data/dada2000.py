@@ -125,7 +125,7 @@ def read_split(root: Path, split: str | None) -> list[str] | None:
     if not path.is_file():
         raise DatasetError(path, "split file not found (use split='all' to take every annotated video)")
     try:
-        entries = json.loads(path.read_text())
+        entries = json.loads(path.read_text(encoding="utf-8-sig"))  # a leading byte-order mark is dropped
         return [f"{cat}/{_video_folder(vid)}" for (cat, vid), _ in entries]
     except (ValueError, TypeError) as err:
         raise DatasetError(path, f"expected [[[cat, vid], new_id], ...]: {err}") from None
@@ -185,6 +185,12 @@ class Dada2000Dataset(VideoClipDataset):
 
     def read_frames(self, record, indices):
         return self._stack(self.root / record.video_id / "images", indices, gray=False), record.meta["fps"]
+
+    def frames_path(self, record):
+        return str(self.root / record.video_id / "images")
+
+    def source_size(self, record):
+        return read_image(list_images(self.root / record.video_id / "images")[0]).shape[:2]
 
     def read_saliency(self, record, indices, size):
         folder = self.root / record.video_id / "maps"

@@ -31,7 +31,7 @@ from .base import (
 )
 from .clip import Clip
 from .errors import DatasetError
-from .video import atomic_write_text, read_frames, read_video, write_video
+from .video import atomic_write_text, read_frames, read_video, video_size, write_video
 
 PHASES = ("training", "validation", "testing")
 SPLIT_ALIASES = {"train": "training", "val": "validation", "valid": "validation", "test": "testing"}
@@ -142,6 +142,12 @@ class DadaSmallDataset(VideoClipDataset):
     def risk_path(self, record):
         acc, vid = record.video_id.split("/")
         return self.phase_root / "risk" / acc / f"{vid}_risk.txt"
+
+    def frames_path(self, record):
+        return str(self.video_path(record.video_id))
+
+    def source_size(self, record):
+        return video_size(self.video_path(record.video_id))
 
     def read_frames(self, record, indices):
         frames, fps = read_video(self.video_path(record.video_id), indices)

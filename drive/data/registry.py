@@ -25,12 +25,12 @@ FORMATS = {
 }
 
 
-def detect_format(root: str | Path) -> str:
-    """Name the layout found at ``root``; raise :class:`DatasetError` when none (or several) match."""
+def layouts_at(root: str | Path) -> list[str]:
+    """Every layout whose marker files sit directly in ``root`` (none when it is not a folder)."""
     root = Path(root)
-    if not root.is_dir():
-        raise DatasetError(root, "dataset root is not a folder")
     found = []
+    if not root.is_dir():
+        return found
     if any((root / phase / f"{phase}.txt").is_file() for phase in PHASES):
         found.append("dada_small")
     if (root / ANNOTATION_FILE).is_file():
@@ -39,10 +39,42 @@ def detect_format(root: str | Path) -> str:
         found.append("dad")
     elif any((root / name).is_dir() for name in FEATURE_FOLDERS):
         found.append("dad_features")
-    if len(found) != 1:
-        what = "no known layout" if not found else f"several layouts ({', '.join(found)})"
-        raise DatasetError(root, f"found {what}; pass format= one of {sorted(FORMATS)}")
-    return found[0]
+    return found
+
+
+def nested_layouts(root: str | Path) -> list[tuple[Path, str]]:
+    """(subfolder, layout) for each layout found one level below ``root``, by folder name: what ``drive-synth``
+    writes (``<out>/dada_small``, ``<out>/dad``, ...)."""
+    root = Path(root)
+    if not root.is_dir():
+        return []
+    return [(sub, layout) for sub in sorted(p for p in root.iterdir() if p.is_dir()) for layout in layouts_at(sub)]
+
+
+def describe_nested(nested: list[tuple[Path, str]]) -> str:
+    """``holds several datasets: A (dada_small), B (dad)`` (or ``holds a dataset in a subfolder: ...``)."""
+    what = "several datasets" if len(nested) > 1 else "a dataset in a subfolder"
+    return f"holds {what}: " + ", ".join(f"{sub} ({layout})" for sub, layout in nested)
+
+
+def detect_format(root: str | Path) -> str:
+    """Name the layout found at ``root``; raise :class:`DatasetError` when none (or several) match.
+
+    When ``root`` holds no layout itself but its subfolders do, the error names them.
+    """
+    root = Path(root)
+    if not root.is_dir():
+        raise DatasetError(root, "dataset root is not a folder")
+    found = layouts_at(root)
+    if len(found) == 1:
+        return found[0]
+    if found:
+        raise DatasetError(root, f"found several layouts ({', '.join(found)}); pass format= one of {sorted(FORMATS)}")
+    nested = nested_layouts(root)
+    if nested:
+        raise DatasetError(root, f"{describe_nested(nested)}; open {'each' if len(nested) > 1 else 'it'} on its own, "
+                                 f"e.g. open_dataset({str(nested[0][0])!r})")
+    raise DatasetError(root, f"found no known layout; pass format= one of {sorted(FORMATS)}")
 
 
 def open_dataset(

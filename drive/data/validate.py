@@ -1,20 +1,34 @@
-"""``drive-data validate``: check every list entry and file of a dataset, one line per problem.
+"""``drive-data validate``: check every list entry and file of a dataset, one line per problem; and
+:func:`check_splits`, the dataset-level checks a training run makes before any compute.
 
 Each problem reads ``path:line: what is wrong`` (or ``path: what is wrong``), the same shape as
 :class:`~drive.data.DatasetError`. The validator keeps going after a problem, so one run lists them all.
+
+Besides the per-file checks, both look at each split as a whole: it must hold clips, an evaluation split
+(validation, test) must hold both classes (AUC and AP are undefined otherwise), and every clip must have one
+frame size, within a split and across the splits (a batch stacks clips; training and evaluation feed one
+network input size), unless a resize or letterbox transform fixes the size. The validator also checks the
+synthetic ``risk`` files: one value per video frame, each a number of seconds >= 0 or ``inf``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from . import dad, dada2000, dada_small
-from .base import parse_point, read_lines
+from .base import VideoClipDataset, parse_point, read_lines
 from .errors import DatasetError
-from .video import count_frames, video_size
+from .registry import FORMATS, detect_format, open_dataset
+from .transforms import make_transform
+from .video import count_frames, read_image, video_size
+
+#: The role each split name of the layouts plays, for the dataset-level checks of :func:`validate`.
+ROLES = {"training": "train", "validation": "validation", "testing": "test"}
 
 
 class Problems(list):
@@ -63,18 +77,92 @@ def _map_checks(problems: Problems, path: Path, frames: int, size: tuple | None)
         problems.add(path, f"has {checked[0]} frames, the RGB video {frames}")
 
 
+def _risk_checks(problems: Problems, path: Path, frames: int) -> None:
+    """A synthetic risk file, when there is one: one value per video frame, seconds >= 0 or ``inf``."""
+    if not path.is_file():
+        return
+    lines = problems.attempt(read_lines, path)
+    if lines is None:
+        return
+    if len(lines) < frames:
+        problems.add(path, f"has {len(lines)} lines, fewer than the video's {frames} frames (one risk value per "
+                           "frame)")
+    elif len(lines) > frames:
+        problems.add(path, f"has {len(lines)} lines, more than the video's {frames} frames (one risk value per "
+                           "frame)", frames + 1)
+    for number, text in enumerate(lines, 1):
+        try:
+            value = float(text)
+        except ValueError:
+            problems.add(path, f"expected a number of seconds or 'inf', got {text!r}", number)
+            continue
+        if math.isnan(value) or value < 0:
+            problems.add(path, f"risk must be a number of seconds >= 0 or 'inf', got {text.strip()!r}", number)
+
+
+@dataclass
+class SplitInventory:
+    """What the dataset-level checks need of one split: the labels of its clips and its frame sizes."""
+
+    name: str  # the dataset's split name, e.g. "testing"
+    roles: tuple[str, ...]  # what it is used for, e.g. ("test",)
+    where: str  # the list file (or folder) that defines the split
+    labels: list[int] = field(default_factory=list)  # one per clip
+    sizes: dict[str, tuple[int, int]] = field(default_factory=dict)  # frames file or folder -> (H, W)
+
+
+def _wxh(size: tuple[int, int]) -> str:
+    return f"{size[1]}x{size[0]}"
+
+
+def split_checks(problems: Problems, root: Path, splits: Iterable[SplitInventory],
+                 need_both_classes: Iterable[str] = ("validation", "test"), check_sizes: bool = True) -> None:
+    """Dataset-level facts: empty splits, single-class splits in ``need_both_classes`` roles, and frame sizes
+    that differ within a split or across the splits."""
+    need_both_classes = tuple(need_both_classes)
+    typical: list[tuple[str, tuple[int, int], str]] = []  # (split, its most common size, a clip of that size)
+    for split in splits:
+        if not split.labels:
+            problems.add(split.where, f"split {split.name!r} holds no clips")
+            continue
+        strict = [role for role in split.roles if role in need_both_classes]
+        if strict and len(set(split.labels)) == 1:
+            kind = "positive" if split.labels[0] else "negative"
+            problems.add(split.where, f"split {split.name!r} has only {kind} clips ({len(split.labels)}); a "
+                                      f"{strict[0]} split needs positives and negatives")
+        if not (check_sizes and split.sizes):
+            continue
+        by_size: dict[tuple[int, int], list[str]] = {}
+        for clip, size in split.sizes.items():
+            by_size.setdefault(tuple(size), []).append(clip)
+        ranked = sorted(by_size.items(), key=lambda item: -len(item[1]))  # ties keep the order met
+        if len(ranked) > 1:
+            (size_a, clips_a), (size_b, clips_b) = ranked[:2]
+            tally = ", ".join(f"{_wxh(size)}: {len(clips)}" for size, clips in ranked)
+            problems.add(split.where, f"clips of split {split.name!r} differ in frame size (WxH): {clips_a[0]} is "
+                                      f"{_wxh(size_a)}, {clips_b[0]} is {_wxh(size_b)} (videos per size: {tally}); "
+                                      "a batch stacks clips of one size: resize or letterbox them")
+        typical.append((split.name, ranked[0][0], ranked[0][1][0]))
+    if len({size for _, size, _ in typical}) > 1:
+        sizes = ", ".join(f"{name!r} is {_wxh(size)} (e.g. {clip})" for name, size, clip in typical)
+        problems.add(root, f"frame sizes differ across splits (WxH): {sizes}; training and evaluation feed one "
+                           "network input size: resize or letterbox them")
+
+
 def validate_dada_small(root: Path) -> Problems:
     problems = Problems()
     phases = [p for p in dada_small.PHASES if (root / p).is_dir()]
     if not phases:
         problems.add(root, f"no phase folder ({', '.join(dada_small.PHASES)})")
+    inventories = []
     for phase in phases:
         phase_root = root / phase
         list_path = phase_root / f"{phase}.txt"
-        lines = problems.attempt(read_lines, list_path) or []
+        lines = problems.attempt(read_lines, list_path)
         seen_rows: dict[tuple, int] = {}
         need: dict[str, tuple[int, int]] = {}  # id -> (frames needed, the line needing them)
-        for number, text in enumerate(lines, 1):
+        clips: dict[tuple[str, int], None] = {}  # the (id, label) pairs the reader keeps, in order
+        for number, text in enumerate(lines or [], 1):
             if not text.strip():
                 continue
             entry = problems.attempt(dada_small.parse_list_line, list_path, text, number)
@@ -84,9 +172,11 @@ def validate_dada_small(root: Path) -> Problems:
             if key in seen_rows:
                 problems.add(list_path, f"duplicate entry {entry.file_id} (same as line {seen_rows[key]})", number)
             seen_rows.setdefault(key, number)
+            clips[(entry.file_id, entry.label)] = None
             frames, _ = need.get(entry.file_id, (0, number))
             if entry.end + 1 > frames:  # remember the line that needs the most frames
                 need[entry.file_id] = (entry.end + 1, number)
+        inventory = SplitInventory(phase, (ROLES[phase],), str(list_path), [label for _, label in clips])
         for file_id, (frames, line) in need.items():
             where = f"{list_path.name}:{line}"
             rgb = phase_root / "rgb_videos" / f"{file_id}.avi"
@@ -94,11 +184,18 @@ def validate_dada_small(root: Path) -> Problems:
             if checked is None:
                 continue
             count, size = checked
+            if size:
+                inventory.sizes[str(rgb)] = size
             _map_checks(problems, phase_root / "salmap_videos" / f"{file_id}.avi", count, size)
             if (phase_root / "focus_videos").is_dir():
                 _map_checks(problems, phase_root / "focus_videos" / f"{file_id}.avi", count, size)
             acc, vid = file_id.split("/")
             _coordinate_checks(problems, phase_root / "coordinate" / acc / f"{vid}_coordinate.txt", count, size)
+            _risk_checks(problems, phase_root / "risk" / acc / f"{vid}_risk.txt", count)
+        # A list that could not be read, or whose every row is broken, is reported above already.
+        if lines is not None and (clips or not any(text.strip() for text in lines)):
+            inventories.append(inventory)
+    split_checks(problems, root, inventories)
     return problems
 
 
@@ -109,19 +206,23 @@ def validate_dada2000(root: Path) -> Problems:
     if parsed is None:
         return problems
     col, rows = parsed
-    annotated: dict[str, int] = {}
+    annotated: dict[str, tuple[int, int]] = {}  # id -> (CSV line, label)
+    sizes: dict[str, tuple[Path, tuple[int, int]]] = {}  # id -> (images folder, (H, W) of its first image)
     for line, row in rows:
         result = problems.attempt(dada2000.parse_annotation_row, root, path, col, row, line)
         if result is None:
             continue
-        video_id, _, toa, _ = result
+        video_id, label, toa, _ = result
         if video_id in annotated:
-            problems.add(path, f"duplicate video {video_id!r} (first on line {annotated[video_id]})", line)
+            problems.add(path, f"duplicate video {video_id!r} (first on line {annotated[video_id][0]})", line)
             continue
-        annotated[video_id] = line
+        annotated[video_id] = (line, label)
         images = problems.attempt(dada2000.list_images, root / video_id / "images")
         if images is None:
             continue
+        first = problems.attempt(read_image, images[0])
+        if first is not None:
+            sizes[video_id] = (root / video_id / "images", first.shape[:2])
         if toa is not None and toa >= len(images):
             problems.add(path, f"accident frame {toa + 1} beyond the {len(images)} images of {video_id}", line)
         maps_folder = root / video_id / "maps"
@@ -132,12 +233,25 @@ def validate_dada2000(root: Path) -> Problems:
         fixations = root / video_id / "fixations.txt"
         if fixations.is_file():
             _coordinate_checks(problems, fixations, len(images), None)
+        _risk_checks(problems, root / video_id / "risk.txt", len(images))
+
+    def inventory(name: str, role: str, where: Path, ids: list[str]) -> SplitInventory:
+        known = [i for i in ids if i in annotated]
+        return SplitInventory(name, (role,), str(where), [annotated[i][1] for i in known],
+                              {str(sizes[i][0]): sizes[i][1] for i in known if i in sizes})
+
+    inventories = []
     for split, name in dada2000.SPLIT_FILES.items():
         if (root / name).is_file():
-            ids = problems.attempt(dada2000.read_split, root, split) or []
-            for video_id in ids:
+            ids = problems.attempt(dada2000.read_split, root, split)
+            for video_id in ids or []:
                 if video_id not in annotated:
                     problems.add(root / name, f"video {video_id!r} is not in {dada2000.ANNOTATION_FILE}")
+            if ids is not None:
+                inventories.append(inventory(split, ROLES[split], root / name, ids))
+    if not inventories and not any((root / name).is_file() for name in dada2000.SPLIT_FILES.values()):
+        inventories.append(inventory("all", "all", path, list(annotated)))  # no split files: one split of all
+    split_checks(problems, root, inventories)
     return problems
 
 
@@ -146,16 +260,27 @@ def validate_dad(root: Path, num_frames: int = dad.NUM_FRAMES) -> Problems:
     splits = [s for s in dad.SPLITS if (root / "videos" / s).is_dir()]
     if not splits:
         problems.add(root / "videos", "no split folder (training, testing)")
+    inventories = []
     for split in splits:
-        videos = problems.attempt(dad.list_videos, root, split) or []
+        videos = problems.attempt(dad.list_videos, root, split)
+        if videos is None:
+            continue
+        inventory = SplitInventory(split, (ROLES[split],), str(root / "videos" / split), [label for _, label in videos])
         labels_by_name: dict[str, Path] = {}
         for path, _ in videos:
             if path.stem in labels_by_name:
                 problems.add(path, f"duplicate clip name (also {labels_by_name[path.stem]})")
             labels_by_name.setdefault(path.stem, path)
             checked = _video_checks(problems, path, num_frames, "a DAD clip")
-            if checked and checked[0] > num_frames:
+            if checked is None:
+                continue
+            if checked[0] > num_frames:
                 problems.add(path, f"has {checked[0]} frames; DAD clips have {num_frames}")
+            if checked[1]:
+                inventory.sizes[str(path)] = checked[1]
+            _risk_checks(problems, root / "risk" / split / path.parent.name / f"{path.stem}.txt", checked[0])
+        inventories.append(inventory)
+    split_checks(problems, root, inventories)
     return problems
 
 
@@ -164,10 +289,13 @@ def validate_dad_features(root: Path) -> Problems:
     splits = [s for s in dad.SPLITS if any((root / f / s).is_dir() for f in dad.FEATURE_FOLDERS)]
     if not splits:
         problems.add(root, f"no feature folder ({' or '.join(dad.FEATURE_FOLDERS)}/<split>)")
+    inventories = []
     for split in splits:
         dataset = problems.attempt(dad.DadFeatureDataset, root, split)
         if dataset is None:
             continue
+        inventories.append(SplitInventory(split, (ROLES[split],), str(dataset.files[0].parent),
+                                          [label for *_, label in dataset.index]))
         for i in range(len(dataset)):
             item = problems.attempt(dataset.__getitem__, i)
             if item is not None and item.detections is not None and len(item.detections) != len(item.features):
@@ -175,6 +303,7 @@ def validate_dad_features(root: Path) -> Problems:
                                                 f"{len(item.features)}")
             if item is not None and not np.isfinite(item.features).all():
                 problems.add(item.meta["path"], "data holds NaN or inf values")
+    split_checks(problems, root, inventories, check_sizes=False)
     return problems
 
 
@@ -187,10 +316,98 @@ VALIDATORS = {
 
 
 def validate(root: str | Path, format: str) -> list[str]:
-    """All problems of the dataset at ``root`` in ``format``; an empty list means it is clean."""
+    """All problems of the dataset at ``root`` in ``format``, per file and then per split (over every split the
+    layout has); an empty list means it is clean."""
     if format not in VALIDATORS:
         raise ValueError(f"unknown format {format!r}; expected one of {sorted(VALIDATORS)}")
     root = Path(root)
     if not root.is_dir():
         return [str(DatasetError(root, "dataset root is not a folder"))]
     return list(VALIDATORS[format](root))
+
+
+def _split_source(dataset, fmt: str, root: Path, split: str) -> str:
+    """The list file (or folder) that defines a split, to name in its problems."""
+    if fmt == "dada_small":
+        return str(dataset.phase_root / f"{dataset.phase_root.name}.txt")
+    if fmt == "dada2000":
+        name = dada2000.SPLIT_ALIASES.get(split, split)
+        return str(root / dada2000.SPLIT_FILES.get(name, dada2000.ANNOTATION_FILE))  # "all": the annotations
+    if fmt == "dad":
+        return str(root / "videos" / dad.split_name(split))
+    return str(dataset.files[0].parent)
+
+
+def check_splits(root, fmt, splits: dict[str, str], *, need_both_classes=("validation", "test"),
+                 frame_interval: int = 1, **reader_options) -> list[str]:
+    """Check the splits a run will use before it spends any compute; return every problem as one line.
+
+    Args:
+        root: the dataset root; fmt: its format, or ``"auto"`` to detect it.
+        splits: role -> split name of the dataset, e.g. ``{"train": "training", "validation": "validation",
+            "test": "testing"}``; two roles may share a split.
+        need_both_classes: the roles whose split must hold positives and negatives (AUC and AP need both).
+        frame_interval, reader_options: what the run passes to :func:`~drive.data.open_dataset` (``transform``,
+            ``size``, ``data_aug``, ...), so each split is opened as the run will open it.
+
+    Checked: each split opens and holds clips; the ``need_both_classes`` splits hold both labels; and, unless
+    ``transform`` fixes the frame size (resize or letterbox), one source frame size across the clips of each
+    split and across all the splits (a batch stacks clips; training and evaluation feed one network input
+    size). Sizes are read from one frame per video; no clip is decoded.
+
+    Never raises on a data problem: a missing root, list file or video, an unknown split, a layout that cannot
+    be detected, each becomes a line ``path[:line]: what is wrong``. An empty list means the splits are usable.
+    """
+    problems = Problems()
+    root = Path(root)
+    if not root.is_dir():
+        problems.add(root, "dataset root is not a folder")
+        return list(problems)
+    if fmt == "auto":
+        fmt = problems.attempt(detect_format, root)
+        if fmt is None:
+            return list(problems)
+    if fmt not in FORMATS:
+        problems.add(root, f"unknown format {fmt!r}; expected one of {sorted(FORMATS)}")
+        return list(problems)
+    transform = reader_options.pop("transform", None)
+    size = reader_options.pop("size", None)
+    if isinstance(transform, str):
+        try:
+            transform = make_transform(transform, size)
+        except ValueError as err:
+            problems.add(root, f"cannot open the splits: {err}")
+            return list(problems)
+    roles: dict[str, list[str]] = {}  # split name -> its roles, in the order given
+    for role, name in splits.items():
+        roles.setdefault(name, []).append(role)
+    inventories = []
+    for name, its_roles in roles.items():
+        try:
+            dataset = open_dataset(root, fmt, name, frame_interval=frame_interval, transform=transform,
+                                   **reader_options)
+        except DatasetError as err:
+            problems.append(str(err))
+            continue
+        except (ValueError, OSError) as err:  # an unknown split name, an option the format rejects, a file system
+            problems.add(root, f"cannot open split {name!r} ({', '.join(its_roles)}): {err}")
+            continue
+        inventory = SplitInventory(name, tuple(its_roles), _split_source(dataset, fmt, root, name))
+        if isinstance(dataset, VideoClipDataset):
+            inventory.labels = [record.label for record in dataset.records]
+            if transform is None:
+                for record in dataset.records:
+                    clip = dataset.frames_path(record)
+                    if clip not in inventory.sizes:
+                        try:
+                            found = problems.attempt(dataset.source_size, record)
+                        except OSError as err:
+                            problems.add(clip, f"cannot read: {err}")
+                            continue
+                        if found is not None:
+                            inventory.sizes[clip] = tuple(found)
+        else:  # precomputed features: no frames
+            inventory.labels = [label for *_, label in dataset.index]
+        inventories.append(inventory)
+    split_checks(problems, root, inventories, need_both_classes, check_sizes=transform is None)
+    return list(problems)
