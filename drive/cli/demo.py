@@ -14,6 +14,7 @@ from pathlib import Path
 
 from ..data import open_dataset
 from ..data.summary import format_summary, summarize
+from ..data.synthetic.generator import OutputRefused
 from ..data.synthetic.pipeline import load_preset, synthesize
 from ..seeding import seed_everything
 from ..training.rl import TrainConfig, train
@@ -32,8 +33,12 @@ def main(argv: list[str] | None = None) -> int:
     seed_everything(args.seed)
     cfg = load_preset(args.preset, seed=args.seed)
     out = Path(args.out or f"data/synthetic/{cfg.name}")
-    if synthesize(cfg, out, workers=args.workers):
-        return 1
+    try:
+        if synthesize(cfg, out, workers=args.workers):
+            return 1
+    except OutputRefused as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     if "dada_small" not in cfg.formats:
         print("the demo trains on the dada_small layout; this preset does not write it", file=sys.stderr)
         return 1

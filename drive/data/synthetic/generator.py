@@ -129,6 +129,58 @@ def _map(fn, jobs: list, workers: int) -> list:
         return list(pool.map(fn, *zip(*jobs, strict=True), chunksize=max(1, len(jobs) // (8 * workers))))
 
 
+MANIFEST = "synth.json"
+
+
+class OutputRefused(ValueError):
+    """The generator was pointed at a folder it may not write into (it would mix with, or overwrite, other files)."""
+
+
+def check_output(cfg: SynthConfig, out: str | Path) -> None:
+    """Refuse to generate into ``out`` unless it is absent, empty, or a dataset this generator wrote (complete or
+    interrupted) from the same config: anything else could be a user's data, which generation would overwrite."""
+    out = Path(out)
+    if not out.exists():
+        return
+    if not out.is_dir():
+        raise OutputRefused(f"{out}: exists and is not a folder; the synthetic generator writes only into an empty "
+                            "or absent folder")
+    if not any(out.iterdir()):
+        return
+    how = ("choose an absent or empty folder (drive-synth out=DIR), or delete this one first if it holds only "
+           "generated data")
+    manifest = out / MANIFEST
+    if not manifest.is_file():
+        raise OutputRefused(f"{out}: not empty and holds no {MANIFEST}, so it is not a dataset this generator "
+                            f"wrote; refusing to write into it. To generate on purpose, {how}")
+    try:
+        saved = json.loads(manifest.read_text())["config"]
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise OutputRefused(f"{manifest}: unreadable ({err}); refusing to write into {out}. {how}") from err
+    differs = _differences(saved, _plain(cfg))
+    if differs:
+        raise OutputRefused(f"{out}: holds the synthetic dataset {saved.get('name')!r} (seed {saved.get('seed')}) "
+                            f"written with another config ({', '.join(differs[:4])}"
+                            f"{', ...' if len(differs) > 4 else ''}); refusing to mix the two. To generate on "
+                            f"purpose, {how}")
+
+
+def _differences(saved, wanted, prefix: str = "") -> list[str]:
+    """Dotted keys whose values differ between two plain config trees, as ``key: saved -> wanted``."""
+    if isinstance(saved, dict) and isinstance(wanted, dict):
+        return [d for key in sorted(set(saved) | set(wanted), key=str)
+                for d in _differences(saved.get(key), wanted.get(key), f"{prefix}{key}.")]
+    return [] if saved == wanted else [f"{prefix[:-1]}: {saved!r} -> {wanted!r}"]
+
+
+def manifest_complete(out: str | Path) -> bool:
+    """Whether ``out`` holds a generated dataset whose generation finished (an interrupted one is marked so)."""
+    try:
+        return bool(json.loads((Path(out) / MANIFEST).read_text()).get("complete"))
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
 def generate_dataset(cfg: SynthConfig, out: str | Path, workers: int = 1) -> dict:
     """Generate every layout of ``cfg.formats`` under ``out/<layout>``; return a summary (also written as JSON).
 
@@ -136,11 +188,16 @@ def generate_dataset(cfg: SynthConfig, out: str | Path, workers: int = 1) -> dic
     100-frame, 20 fps clips. Each layout also gets the ground-truth risk per video frame (``risk/`` files, a
     synthetic extra the readers load into ``Clip.risk``). Clips are written as they are drawn, so memory does
     not grow with the number of clips; the list and index files are written last.
+
+    ``out`` must be absent, empty, or a dataset generated from the same config (see :func:`check_output`): the
+    manifest ``synth.json`` is written first, marked incomplete, and marked complete at the end.
     """
     unknown = set(cfg.formats) - set(LAYOUTS)
     if unknown:
         raise ValueError(f"unknown layouts {sorted(unknown)}; choose from {LAYOUTS}")
     out = Path(out)
+    check_output(cfg, out)
+    atomic_write_text(out / MANIFEST, json.dumps({"config": _plain(cfg), "complete": False}, indent=2))
     summary: dict = {"name": cfg.name, "seed": cfg.seed, "size": list(cfg.scene.size), "layouts": {}}
     started = time.perf_counter()
     dada_layouts = [f for f in ("dada_small", "dada2000") if f in cfg.formats]
@@ -160,7 +217,8 @@ def generate_dataset(cfg: SynthConfig, out: str | Path, workers: int = 1) -> dic
         summary["layouts"]["dad"] = _split_summary(
             {split: [r for r in records if r["split"] == split] for split in cfg.dad.splits})
     summary["seconds"] = round(time.perf_counter() - started, 2)
-    atomic_write_text(out / "synth.json", json.dumps({"config": _plain(cfg), "summary": summary}, indent=2))
+    atomic_write_text(out / MANIFEST, json.dumps({"config": _plain(cfg), "complete": True, "summary": summary},
+                                                 indent=2))
     return summary
 
 

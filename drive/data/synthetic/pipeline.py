@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 from omegaconf import OmegaConf
 
 from ..validate import validate
 from .config import SynthConfig
-from .generator import generate_dataset
+from .generator import OutputRefused, check_output, generate_dataset, manifest_complete
 
 CONFIG_DIR = Path(__file__).resolve().parents[3] / "configs"
+
+log = logging.getLogger("drive.data.synthetic")
 
 
 def load_preset(name: str, **overrides) -> SynthConfig:
@@ -43,3 +46,33 @@ def synthesize(cfg: SynthConfig, out: str | Path, workers: int = 1, check: bool 
             for line in found:
                 echo(f"    {line}")
     return problems
+
+
+def ensure_synthetic(root: str | Path, preset: str | None, workers: int = 2) -> bool:
+    """Generate the synthetic ``preset`` when the dataset ``root`` (one layout's folder, ``<out>/<layout>``) is
+    missing, or finish a generation that was interrupted there; return whether anything was generated.
+
+    Generation writes into ``root``'s parent only when that folder is absent, empty, or holds this preset's
+    dataset (its ``synth.json``); a mistyped path next to real data is an error, never overwritten.
+    """
+    if preset is None:
+        return False
+    root = Path(root)
+    out = root.parent
+    cfg = load_preset(preset)
+    if root.exists() and (not (out / "synth.json").is_file() or manifest_complete(out)):
+        return False
+    if root.name not in cfg.formats:
+        raise OutputRefused(
+            f"{root}: no such dataset. The synthetic preset {preset!r} would write "
+            f"{', '.join(str(out / f) for f in cfg.formats)}, which does not include it, so nothing was generated. "
+            f"Check data.root; for real data set data.synthetic_preset=null; to generate on purpose run "
+            f"drive-synth synth={preset} out=DIR and point data.root at DIR/<layout>")
+    try:
+        check_output(cfg, out)
+    except OutputRefused as err:
+        raise OutputRefused(f"{root}: no such dataset, and the synthetic preset {preset!r} may not be generated "
+                            f"into {out}: {err}") from None
+    log.info("%s is missing or incomplete: generating the %r synthetic preset into %s", root, preset, out)
+    generate_dataset(cfg, out, workers=workers)
+    return True
