@@ -5,6 +5,11 @@ fusion_margin: 0.5
 state_norm: true         # L2-normalise each half of the state
 foveation_sigma: null    # pixels; null = min(H, W) / 6
 foveation_levels: 5
+pyramid_filters: project     # project | reference (TorchFovea's blur + bilinear down/up-sampling)
+foveation_weights: analytic  # analytic (Gaussian centred on the fixation) | reference (TorchFovea's cropped bank)
+input_norm: imagenet     # imagenet (the network's own) | dataset (dataset_mean/std, as the reference RL env, B24)
+dataset_mean: [0.218, 0.220, 0.209]  # DADA-2000 RGB statistics of [0, 1] frames (the reference's)
+dataset_std: [0.277, 0.280, 0.277]
 score_threshold: 0.5     # alarm when score >= threshold
 strict_threshold: false  # true: score > threshold, as the reference reward
 negative_reward: constant  # constant | reference (negatives never earn the anticipation reward)
@@ -13,6 +18,7 @@ fixation_reward: true
 fixation_scale: 10.0
 anticipation_weight: 1.0
 fixation_weight: 1.0
+last_step_reward: true   # false: the action on a clip's last frame earns 0, as the reference
 cache_memory_mb: 1024    # bottom-up maps and features of recent clips; 0 disables
 cache_dir: null          # optional on-disk cache (keyed by model and clip content)
 channels_last: true      # NHWC memory for the saliency network: faster convolutions, maps equal to ~1e-4

@@ -18,6 +18,7 @@ label               (N,)                 int64     clip label: 1 accident, 0 nor
 toa                 (N,)                 float32   accident time in seconds, -1 for negatives / unknown
 gt_fixation         (N, 2)               float32   ground-truth fixation of the next frame, action coords [-1, 1]
 gt_fixation_mask    (N,)                 bool      whether ``gt_fixation`` is valid
+fixation_scale      (N, 2)               float32   content box / frame (cols/W, rows/H): action units -> frame
 ==================  ===================  ========  ==========================================================
 
 Fixes relative to the reference ``replay_buffer.py``:
@@ -51,6 +52,7 @@ LABEL_DEFAULTS: dict[str, float | int | bool] = {
     "toa": -1.0,
     "gt_fixation": 0.0,
     "gt_fixation_mask": False,
+    "fixation_scale": 1.0,
 }
 FINITE_KEYS = ("obs", "action", "reward", "next_obs")
 _META_KEYS = ("capacity", "obs_dim", "action_dim", "hidden_dim", "position", "size")
@@ -78,6 +80,7 @@ def _layout(obs_dim: int, action_dim: int, hidden_dim: int) -> dict[str, tuple[t
             "toa": ((), torch.float32),
             "gt_fixation": ((2,), torch.float32),
             "gt_fixation_mask": ((), torch.bool),
+            "fixation_scale": ((2,), torch.float32),
         }
     )
     return layout

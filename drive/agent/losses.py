@@ -49,12 +49,18 @@ def anticipation_loss(score: torch.Tensor, label: torch.Tensor, time: torch.Tens
     return per_row[known].mean()
 
 
-def fixation_loss(predicted: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    """Mean squared distance between predicted and ground-truth fixations where one exists, in normalised frame
-    coordinates: action coordinates span 2 per frame side, hence the 1/2. 0 (not NaN, B27) when none exists."""
+def fixation_loss(predicted: torch.Tensor, target: torch.Tensor, mask: torch.Tensor,
+                  scale: torch.Tensor | None = None) -> torch.Tensor:
+    """Mean squared distance between predicted and ground-truth fixations (N, 2) where one exists, in coordinates
+    normalised by the frame, as the fixation reward measures it. Action coordinates span 2 per side of the
+    picture (the content box), hence the 1/2; ``scale`` (N, 2) = (box cols / W, box rows / H) turns the box's
+    units into the frame's (None: the picture fills the frame). 0 (not NaN, B27) when no fixation exists."""
     if not mask.any():
         return predicted.sum() * 0.0
-    return (((predicted - target) / 2) ** 2).sum(dim=1)[mask].mean()
+    diff = (predicted - target) / 2
+    if scale is not None:
+        diff = diff * scale
+    return (diff**2).sum(dim=1)[mask].mean()
 
 
 def rae_loss(state: torch.Tensor, reconstruction: torch.Tensor, latent: torch.Tensor,

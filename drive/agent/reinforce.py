@@ -58,11 +58,15 @@ class ReinforceAgent(nn.Module):
 
         Keys: ``obs`` (T, B, D), ``u`` (T, B, 3) as returned by :meth:`act`, ``reward`` (T, B), and for the
         supervised losses ``label`` (T, B), ``time`` (T, B), ``toa`` (T, B) in seconds and ``gt_fixation``
-        (T, B, 2) in action coordinates with ``gt_fixation_mask`` (T, B).
+        (T, B, 2) in action coordinates with ``gt_fixation_mask`` (T, B) and optionally ``fixation_scale``
+        (T, B, 2). Episodes of different lengths come padded to the longest, with ``mask`` (T, B) False on the
+        steps after a clip's end: those steps carry no reward and enter no loss.
         """
         cfg = self.config
         ep = {k: torch.as_tensor(v, device=self.device) for k, v in episodes.items()}
         steps, batch = ep["reward"].shape
+        live = ep["mask"].bool() if "mask" in ep else torch.ones(steps, batch, dtype=torch.bool, device=self.device)
+        ep["reward"] = ep["reward"] * live
         returns = torch.zeros_like(ep["reward"], dtype=torch.float32)
         running = torch.zeros(batch, device=self.device)
         for t in reversed(range(steps)):  # G_t = r_t + gamma G_{t+1}; the baseline never enters it
@@ -78,23 +82,26 @@ class ReinforceAgent(nn.Module):
         log_prob, entropy, mean = torch.stack(log_probs), torch.stack(entropies), torch.stack(means)
         values = self.value(ep["obs"].float())[..., 0]
         advantage = returns - values.detach()
-        policy_loss = -(log_prob * advantage).mean() - cfg.entropy_coef * entropy.mean()
+        policy_loss = -(log_prob * advantage)[live].mean() - cfg.entropy_coef * entropy[live].mean()
         total, logs = policy_loss, {"loss/actor": policy_loss.item()}
         if "label" in ep:
-            accident = losses.anticipation_loss((mean[..., 0].flatten() + 1) / 2, ep["label"].flatten(),
+            keep = live.flatten()
+            label = torch.where(keep, ep["label"].flatten(), -1)  # the loss ignores label -1: padding
+            accident = losses.anticipation_loss((mean[..., 0].flatten() + 1) / 2, label,
                                                 ep["time"].flatten().float(), ep["toa"].flatten().float())
             total = total + cfg.beta_accident * accident
             logs["loss/accident"] = accident.item()
             if cfg.use_fixation:
+                scale = ep["fixation_scale"].reshape(-1, 2).float() if "fixation_scale" in ep else None
                 fixation = losses.fixation_loss(mean[..., 1:].reshape(-1, 2), ep["gt_fixation"].reshape(-1, 2).float(),
-                                                ep["gt_fixation_mask"].flatten().bool())
+                                                ep["gt_fixation_mask"].flatten().bool() & keep, scale)
                 total = total + cfg.beta_fixation * fixation
                 logs["loss/fixation"] = fixation.item()
         self.policy_optim.zero_grad(set_to_none=True)
         total.backward()
         nn.utils.clip_grad_norm_(self.policy_head.parameters(), cfg.grad_clip)
         self.policy_optim.step()
-        value_loss = torch.nn.functional.mse_loss(values, returns)
+        value_loss = torch.nn.functional.mse_loss(values[live], returns[live])
         self.value_optim.zero_grad(set_to_none=True)
         value_loss.backward()
         nn.utils.clip_grad_norm_(self.value.parameters(), cfg.grad_clip)

@@ -219,7 +219,8 @@ class SACAgent(nn.Module):
             total = total + cfg.beta_accident * accident
             logs["loss/accident"] = accident.item()
             if cfg.use_fixation:
-                fixation = losses.fixation_loss(mean[:, 1:], batch["gt_fixation"], batch["gt_fixation_mask"])
+                fixation = losses.fixation_loss(mean[:, 1:], batch["gt_fixation"], batch["gt_fixation_mask"],
+                                                batch.get("fixation_scale"))
                 total = total + cfg.beta_fixation * fixation
                 logs["loss/fixation"] = fixation.item()
         logs["loss/policy_total"] = total.item()

@@ -5,6 +5,10 @@ to look at frame t + 1, and the episode ends (``truncated``; the end of a clip i
 last frame. When a slot's clip ends it starts the next clip in the same call (the returned observation is the
 new clip's first), and the last observation of the old clip is in ``info["final_obs"]`` with
 ``info["_final_obs"]`` marking the slots it applies to.
+
+With ``autoreset=False`` (whole episodes, clips of any lengths) a slot whose clip has ended stays put: later
+steps leave it unchanged, pay it 0 reward and report it in ``info["active"]`` as False, until every slot has
+ended (then ``step`` refuses) or ``reset`` starts new clips.
 """
 
 from __future__ import annotations
@@ -142,7 +146,8 @@ class BatchDashCamEnv:
         """Apply (B, 3) actions; return (obs (B, D), reward (B,), terminated (B,), truncated (B,), info)."""
         if any(e is None for e in self.episodes):
             raise RuntimeError("call reset() before step()")
-        if any(e.t >= e.length for e in self.episodes):
+        active = np.array([e.t < e.length for e in self.episodes])
+        if not active.all() and (self.autoreset or not active.any()):
             raise RuntimeError("the episode is over (truncated at the clip's end); call reset()")
         actions = torch.as_tensor(actions, dtype=torch.float32, device=self.device).reshape(self.batch_size, -1)
         if actions.shape[1] != 3:
@@ -154,14 +159,20 @@ class BatchDashCamEnv:
         score = action_to_score(actions[:, 0])
         fixation = action_to_fixation(actions[:, 1:], torch.stack([e.box for e in episodes]))
         rewards = self._rewards(score, fixation)
+        if not active.all():  # ended slots (autoreset=False) earn nothing more
+            keep = torch.as_tensor(active, device=self.device)
+            rewards = {key: value * keep for key, value in rewards.items()}
         rho = self.observer.next_rho(score)
         info = self._info(score=score, fixation=fixation, rho=rho, rewards=rewards)
+        info["active"] = active
 
-        for episode, point in zip(episodes, fixation, strict=True):
-            episode.t += 1
-            episode.fixation = point
+        for episode, point, live in zip(episodes, fixation, active, strict=True):
+            if live:
+                episode.t += 1
+                episode.fixation = point
         truncated = np.array([e.t >= e.length for e in episodes])
-        live = [i for i, e in enumerate(episodes) if e.t < e.length]
+        ended = truncated & active  # the slots whose clip ended at this step
+        live = [i for i, e in enumerate(episodes) if e.t < e.length]  # slots with a next frame to observe
         if live:
             t = [episodes[i].t for i in live]
             images = to_tensor(torch.stack([episodes[i].frames[k] for i, k in zip(live, t, strict=True)]), self.device)
@@ -171,10 +182,10 @@ class BatchDashCamEnv:
             for j, i in enumerate(live):
                 episodes[i].state, episodes[i].fused = states[j], fused[j]
         info["final_obs"] = np.zeros((self.batch_size, self.state_dim), np.float32)
-        info["_final_obs"] = truncated.copy()
-        if self.autoreset:
-            for slot in np.flatnonzero(truncated):
-                info["final_obs"][slot] = episodes[slot].state.cpu().numpy()
+        info["_final_obs"] = ended.copy()
+        for slot in np.flatnonzero(ended):
+            info["final_obs"][slot] = episodes[slot].state.cpu().numpy()
+            if self.autoreset:
                 self.episodes[slot] = self.load(self.sampler.next())
                 self._first_observation(self.episodes[slot])
         total = (cfg.anticipation_weight * rewards["anticipation"] + cfg.fixation_weight * rewards["fixation"])
@@ -190,18 +201,33 @@ class BatchDashCamEnv:
         anticipation = anticipation_reward(score, label, t, toa, cfg.score_threshold, cfg.strict_threshold,
                                            cfg.negative_reward, cfg.negative_weight)
         if not cfg.fixation_reward:
-            return {"anticipation": anticipation, "fixation": torch.zeros_like(anticipation)}
-        nxt = [min(e.t + 1, e.length - 1) for e in episodes]  # the action says where to look next
-        target = torch.stack([e.gt_fixations[k] for e, k in zip(episodes, nxt, strict=True)])
-        valid = torch.stack([e.gt_mask[k] for e, k in zip(episodes, nxt, strict=True)])
-        size = episodes[0].clip.size
-        return {"anticipation": anticipation, "fixation": fixation_reward(fixation, target, valid, size,
-                                                                          cfg.fixation_scale)}
+            rewards = {"anticipation": anticipation, "fixation": torch.zeros_like(anticipation)}
+        else:
+            nxt = [min(e.t + 1, e.length - 1) for e in episodes]  # the action says where to look next
+            target = torch.stack([e.gt_fixations[k] for e, k in zip(episodes, nxt, strict=True)])
+            valid = torch.stack([e.gt_mask[k] for e, k in zip(episodes, nxt, strict=True)])
+            size = episodes[0].clip.size
+            rewards = {"anticipation": anticipation, "fixation": fixation_reward(fixation, target, valid, size,
+                                                                                 cfg.fixation_scale)}
+        if not cfg.last_step_reward:  # as the reference: the action on a clip's last frame earns nothing
+            last = torch.tensor([e.t >= e.length - 1 for e in episodes], device=self.device)
+            rewards = {name: torch.where(last, torch.zeros_like(value), value) for name, value in rewards.items()}
+        return rewards
 
     # -- views ----------------------------------------------------------------------------------------------
 
     def _states(self) -> np.ndarray:
         return torch.stack([e.state for e in self.episodes]).cpu().numpy().astype(np.float32)
+
+    def _fixation_scale(self) -> np.ndarray:
+        """(B, 2) content box over frame, (cols / W, rows / H): turns a distance in action units (which span the
+        picture) into one in frame units (which the fixation reward and the fixation loss use)."""
+        out = np.empty((self.batch_size, 2), np.float32)
+        for slot, e in enumerate(self.episodes):
+            height, width = e.clip.size
+            _, _, rows, cols = (float(v) for v in e.box.tolist())
+            out[slot] = (cols / width, rows / height)
+        return out
 
     def _info(self, score=None, fixation=None, rho=None, rewards=None) -> dict:
         """Per-slot arrays describing the step just taken (score, fixation in pixels, rho, time in seconds) and the
@@ -220,6 +246,7 @@ class BatchDashCamEnv:
             "gt_fixation_action": fixation_to_action(gt, torch.stack([e.box for e in episodes])).cpu().numpy(),
             "gt_fixation_mask": torch.stack([e.gt_mask[min(e.t + 1, e.length - 1)] for e in episodes]).cpu().numpy(),
             "toa_time": np.array([e.toa / e.clip.fps if e.toa >= 0 else -1.0 for e in episodes], np.float32),
+            "fixation_scale": self._fixation_scale(),
         }
         if score is not None:
             info.update(score=score.cpu().numpy(), fixation=fixation.cpu().numpy(), rho=rho.cpu().numpy(),

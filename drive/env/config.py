@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 
 @dataclass
@@ -22,6 +22,32 @@ class EnvConfig:
     """Std of the foveal Gaussian in frame pixels; None = min(H, W) / 6."""
     foveation_levels: int = 5
     """Laplacian pyramid bands of the foveation."""
+    pyramid_filters: str = "project"
+    """Down/up-sampling of the foveation's Laplacian pyramid. "project": the 5x5 binomial blur (outer product of
+    [1, 4, 6, 4, 1] / 16, reflect padding) keeping every second row and column (ceil(n / 2) pixels), and back up
+    by zero insertion and the same blur times 4. "reference": the reference's TorchFovea operators (kornia 0.2.2
+    PyrDown/PyrUp, spec section 3): the same blur then bilinear resampling by 0.5 (align_corners=False, the mean
+    of each 2x2 block, floor(n / 2) pixels), and back up by bilinear resampling by 2 (align_corners=True) then
+    the blur, without gain. Either reconstructs the frame exactly with unit weights; on uniform noise the two
+    foveated frames differ by up to about 0.6% of the peak value (480x640 and 96x128 alike)."""
+    foveation_weights: str = "analytic"
+    """Band weights of the foveation. "analytic": a Gaussian of width ``foveation_sigma`` centred exactly on the
+    fixation at every level. "reference": windows of the reference's precomputed (2H-1)x(2W-1) Gaussian and its
+    down-sampled levels, cropped at truncated positions (spec section 3.1, B16), so at level i the peak sits
+    0.5 to 1.5 times 2**i pixels right of and below the fixation. This is the larger part of the difference from the
+    reference (about 1% of the peak value at 480x640, 4% at 96x128, on uniform noise); with both this and
+    ``pyramid_filters: reference`` the foveated frame is the reference's to float rounding."""
+    input_norm: str = "imagenet"
+    """What the saliency network is fed. "imagenet": [0, 1] RGB standardised by the network with the ImageNet
+    mean/std it was pretrained with. "dataset": standardised with ``dataset_mean``/``dataset_std`` instead, as the
+    reference RL environment does (B24: it pretrains MLNet on ImageNet statistics but feeds it DADA-standardised
+    frames); the whole letterboxed frame is standardised, so the black padding becomes about (-0.79, -0.79,
+    -0.75) rather than 0, and the top-down pass foveates the standardised frame."""
+    dataset_mean: list[float] = field(default_factory=lambda: [0.218, 0.220, 0.209])
+    """Per-channel (RGB) mean of [0, 1] frames for ``input_norm: dataset``: DADA-2000's, from the reference
+    (spec section 2.5)."""
+    dataset_std: list[float] = field(default_factory=lambda: [0.277, 0.280, 0.277])
+    """Per-channel (RGB) std of [0, 1] frames for ``input_norm: dataset``: DADA-2000's, from the reference."""
     score_threshold: float = 0.5
     """An accident is predicted when score >= threshold (the metrics' convention)."""
     strict_threshold: bool = False
@@ -38,6 +64,10 @@ class EnvConfig:
     """Sharpness of the fixation reward; d is measured in coordinates normalised by the frame size."""
     anticipation_weight: float = 1.0
     fixation_weight: float = 1.0
+    last_step_reward: bool = True
+    """Reward the action taken on a clip's last frame. The reference pays 0 for it, both terms (its step returns
+    zeros once ``cur_step`` reaches ``max_steps - 1``, having no next frame to compare the fixation with); here it
+    otherwise earns the anticipation reward and a fixation reward against that last frame's ground truth."""
     cache_memory_mb: float = 1024.0
     """Memory for bottom-up maps and features of recently seen clips (0 disables the cache)."""
     cache_dir: str | None = None

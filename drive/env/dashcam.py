@@ -7,6 +7,7 @@ from collections.abc import Sequence
 import cv2
 import gymnasium as gym
 import numpy as np
+import torch
 from gymnasium import spaces
 
 from ..data import Clip
@@ -81,13 +82,18 @@ class DashCamEnv(gym.Env):
         if episode is None:
             raise RuntimeError("call reset() before render()")
         t = min(episode.t, episode.length - 1)
-        frame = episode.clip.frames[t]
-        height, width = frame.shape[:2]
-        saliency = episode.fused[0].cpu().numpy()
-        heat = cv2.applyColorMap((np.clip(saliency, 0, 1) * 255).astype(np.uint8), cv2.COLORMAP_JET)
-        heat = cv2.cvtColor(cv2.resize(heat, (width, height), interpolation=cv2.INTER_LINEAR), cv2.COLOR_BGR2RGB)
-        image = cv2.addWeighted(frame, 0.6, heat, 0.4, 0)
-        if episode.fixation is not None:
-            x, y = (int(round(v)) for v in episode.fixation.tolist())
-            cv2.circle(image, (x, y), max(3, width // 40), (255, 255, 255), 2, cv2.LINE_AA)
-        return image
+        return render_attention(episode.clip.frames[t], episode.fused, episode.fixation)
+
+
+def render_attention(frame: np.ndarray, fused: torch.Tensor, fixation: torch.Tensor | None) -> np.ndarray:
+    """An (H, W, 3) RGB frame with the fused saliency (1, h, w) in jet colours and the agent's fixation (x, y)
+    pixels (a white ring; none before the first action) overlaid."""
+    height, width = frame.shape[:2]
+    saliency = fused[0].cpu().numpy()
+    heat = cv2.applyColorMap((np.clip(saliency, 0, 1) * 255).astype(np.uint8), cv2.COLORMAP_JET)
+    heat = cv2.cvtColor(cv2.resize(heat, (width, height), interpolation=cv2.INTER_LINEAR), cv2.COLOR_BGR2RGB)
+    image = cv2.addWeighted(frame, 0.6, heat, 0.4, 0)
+    if fixation is not None:
+        x, y = (int(round(v)) for v in fixation.tolist())
+        cv2.circle(image, (x, y), max(3, width // 40), (255, 255, 255), 2, cv2.LINE_AA)
+    return image

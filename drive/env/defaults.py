@@ -46,4 +46,6 @@ def make_observer(model: torch.nn.Module, config: EnvConfig, device: str = "cpu"
     return AttentionObserver(model, fusion=config.fusion, rho=config.rho, margin=config.fusion_margin,
                              sigma=config.foveation_sigma, levels=config.foveation_levels,
                              state_norm=config.state_norm, cache=cache, device=device,
-                             channels_last=config.channels_last)
+                             channels_last=config.channels_last, pyramid_filters=config.pyramid_filters,
+                             foveation_weights=config.foveation_weights, input_norm=config.input_norm,
+                             input_mean=config.dataset_mean, input_std=config.dataset_std)

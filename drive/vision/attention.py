@@ -9,11 +9,18 @@ each half L2-normalised: 2C numbers for C feature channels.
 
 Bottom-up saliency and features do not depend on the agent, so the observer computes them once per frame and
 keeps them (:class:`BottomUpCache`); a step then costs one network pass, the foveated one.
+
+Input normalisation: the saliency networks take RGB in [0, 1] and standardise it themselves (ImageNet mean/std,
+as they were pretrained). ``input_norm="dataset"`` reproduces the reference environment instead (bug B24): each
+frame, letterbox padding included, is standardised with the dataset's mean/std, the top-down pass foveates that
+standardised frame, and the network sees it unchanged (the observer hands it over in the network's own input
+convention, which its standardisation maps back to the same values up to rounding).
 """
 
 from __future__ import annotations
 
 import hashlib
+import logging
 import os
 from collections import OrderedDict
 from pathlib import Path
@@ -24,7 +31,10 @@ import torch.nn.functional as F
 
 from .foveation import Foveator
 
+log = logging.getLogger("drive.vision")
+
 FUSIONS = ("dynamic", "static", "bottom_up")
+INPUT_NORMS = ("imagenet", "dataset")
 
 
 def minmax(maps: torch.Tensor, eps: float = 1e-6) -> torch.Tensor:
@@ -80,11 +90,16 @@ class BottomUpCache:
             return self._items[key]
         path = self.directory / f"{key}.pt" if self.directory else None
         if path is not None and path.is_file():
-            data = torch.load(path, map_location="cpu", weights_only=True)
-            value = (data["bottom_up"], data["features"])
-            self._remember(key, value)
-            self.hits += 1
-            return value
+            try:
+                data = torch.load(path, map_location="cpu", weights_only=True)
+                value = (data["bottom_up"], data["features"])
+            except Exception as err:  # noqa: BLE001  (any damage: the entry is recomputed and rewritten)
+                log.warning("bottom-up cache entry %s is unreadable (%s: %s); recomputing and rewriting it", path,
+                            type(err).__name__, str(err).splitlines()[0] if str(err) else "")
+            else:
+                self._remember(key, value)
+                self.hits += 1
+                return value
         self.misses += 1
         return None
 
@@ -145,21 +160,67 @@ class AttentionObserver:
         channels_last: run the network on NHWC memory (PyTorch's channels-last format), which its convolution
             kernels run faster on (1.1-1.3x on a CPU); the numbers differ from the default layout in the last
             digits (about 1e-4), so cached maps are keyed by the layout too.
+        pyramid_filters, foveation_weights: the foveation's pyramid operators and band weights, see
+            :class:`~drive.vision.foveation.Foveator` ("project"/"analytic" by default, "reference" to reproduce
+            the reference's TorchFovea).
+        input_norm: "imagenet" (the network's own standardisation of [0, 1] RGB, the default) or "dataset"
+            (standardise with ``input_mean``/``input_std``, per RGB channel, as the reference environment does;
+            needs a network that standardises with ``mean``/``std`` buffers, as MLNet and the light one do).
     """
 
     def __init__(self, model: torch.nn.Module, fusion: str = "dynamic", rho: float = 0.97, margin: float = 0.5,
                  sigma: float | None = None, levels: int = 5, state_norm: bool = True,
                  cache: BottomUpCache | None = None, device: str | torch.device = "cpu", chunk: int = 16,
-                 channels_last: bool = True):
+                 channels_last: bool = True, pyramid_filters: str = "project", foveation_weights: str = "analytic",
+                 input_norm: str = "imagenet", input_mean=None, input_std=None):
         if fusion not in FUSIONS:
             raise ValueError(f"fusion must be one of {FUSIONS}, got {fusion!r}")
+        if input_norm not in INPUT_NORMS:
+            raise ValueError(f"input_norm must be one of {INPUT_NORMS}, got {input_norm!r}")
         self.device = torch.device(device)
         self.memory_format = torch.channels_last if channels_last else torch.contiguous_format
         self.model = model.to(self.device, memory_format=self.memory_format).eval()
-        self.foveator = Foveator(sigma=sigma, levels=levels).to(self.device)
+        self.foveator = Foveator(sigma=sigma, levels=levels, filters=pyramid_filters,
+                                 weights=foveation_weights).to(self.device)
         self.fusion, self.rho, self.margin = fusion, rho, margin
         self.state_norm, self.cache, self.chunk = state_norm, cache, chunk
         self.fingerprint = model_fingerprint(self.model) + ("-nhwc" if channels_last else "")
+        self.input_norm = input_norm
+        if input_norm == "dataset":
+            self._set_dataset_norm(input_mean, input_std)
+
+    def _set_dataset_norm(self, mean, std) -> None:
+        """Keep the dataset statistics and the network's own, to hand standardised frames to the network."""
+        if mean is None or std is None:
+            raise ValueError("input_norm='dataset' needs input_mean and input_std (one value per RGB channel)")
+        mean = torch.as_tensor(mean, dtype=torch.float32).flatten()
+        std = torch.as_tensor(std, dtype=torch.float32).flatten()
+        if mean.numel() != 3 or std.numel() != 3 or not bool((std > 0).all()):
+            raise ValueError(f"input_mean and input_std need 3 values each, std > 0; got {mean.tolist()}, "
+                             f"{std.tolist()}")
+        own_mean, own_std = getattr(self.model, "mean", None), getattr(self.model, "std", None)
+        if not isinstance(own_mean, torch.Tensor) or not isinstance(own_std, torch.Tensor):
+            raise ValueError("input_norm='dataset' needs a saliency network that standardises its [0, 1] input "
+                             "with `mean` and `std` buffers")
+        self.input_mean = mean.view(1, 3, 1, 1).to(self.device)
+        self.input_std = std.view(1, 3, 1, 1).to(self.device)
+        self.fingerprint += "-norm" + ",".join(f"{v:.6g}" for v in (*mean.tolist(), *std.tolist()))
+
+    def standardise(self, images: torch.Tensor) -> torch.Tensor:
+        """(B, 3, H, W) RGB in [0, 1] -> what the top-down pass foveates: the frames themselves, or with
+        ``input_norm="dataset"`` ``(x - input_mean) / input_std`` per channel (padding included, so it is not 0)."""
+        if self.input_norm == "imagenet":
+            return images
+        return (images - self.input_mean.to(images)) / self.input_std.to(images)
+
+    def _network(self, standardised: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Run the network on the output of :meth:`standardise` (possibly foveated)."""
+        if self.input_norm == "imagenet":
+            images = standardised
+        else:  # the network standardises with its own buffers: hand it the input those map back to ``z``
+            images = standardised * self.model.std + self.model.mean
+        maps, features = self.model(images.contiguous(memory_format=self.memory_format))
+        return minmax(maps.contiguous()), features.contiguous()
 
     @property
     def state_dim(self) -> int:
@@ -167,10 +228,9 @@ class AttentionObserver:
 
     @torch.no_grad()
     def saliency(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Min-max normalised saliency (B, 1, h, w) and bottom features (B, C, h, w) of (B, 3, H, W) images
-        (returned contiguous, whatever layout the network ran in)."""
-        maps, features = self.model(images.contiguous(memory_format=self.memory_format))
-        return minmax(maps.contiguous()), features.contiguous()
+        """Min-max normalised saliency (B, 1, h, w) and bottom features (B, C, h, w) of (B, 3, H, W) images in
+        [0, 1] (returned contiguous, whatever layout the network ran in)."""
+        return self._network(self.standardise(images))
 
     @torch.no_grad()
     def bottom_up(self, frames: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
@@ -207,6 +267,8 @@ class AttentionObserver:
         """
         fused = bottom_up
         if fixations is not None and self.fusion != "bottom_up":
-            top_down, _ = self.saliency(self.foveator(images, fixations))
+            # As the reference, the standardised frame is foveated (the same as foveating first: the pyramid keeps
+            # constants, so it commutes with per-channel standardisation up to rounding).
+            top_down, _ = self._network(self.foveator(self.standardise(images), fixations))
             fused = fuse(bottom_up, top_down, rho)
         return pool_state(fused, features, self.state_norm), fused

@@ -18,9 +18,30 @@ Conventions, used by every function here:
 * level-``i`` pixel ``(u, v)`` (column, row) therefore sits at full-resolution ``(u * 2**i, v * 2**i)``: both
   operators are symmetric around the kept samples, so this is where its coefficient is centred.
 
-Unlike the reference ``TorchFovea`` (spec section 3, bug B16) the weights are computed analytically for the actual
-fixation: no precomputed (2H-1)x(2W-1) filter bank, no crops, no truncation of fractional fixations, no Python
-loop over the batch.
+``filters="reference"`` swaps in the reference's own pyramid operators (kornia 0.2.2's ``PyrDown``/``PyrUp``,
+spec section 3), for reproducing it:
+
+* "down" is the same 5x5 blur followed by bilinear resampling by 0.5 with ``align_corners=False``, which is the
+  mean of each 2x2 block, so a side of ``n`` pixels becomes ``floor(n / 2)`` (a trailing odd row or column is
+  dropped) and level-``i`` pixel ``u`` sits at full-resolution ``u * 2**i + (2**i - 1) / 2``, the centre of the
+  block it averages; the weights are placed there;
+* "up" is bilinear upsampling to twice the size with ``align_corners=True``, then the same blur (no zeros, no
+  gain), then a nearest-neighbour resize to the finer level's size where that is odd. Analysis and synthesis
+  still share the operator, so unit weights still reconstruct the input exactly.
+
+Both sets of filters keep constant images constant, so foveation commutes with a per-channel affine map such as
+input standardisation (up to rounding).
+
+``weights="reference"`` replaces the analytic weights by the reference's (spec section 3.1, B16), also for
+reproducing it: a (2H-1)x(2W-1) Gaussian peaked at row H, column W, taken down level by level with the
+reference's down-sampling (so slightly widened by its blur), and for each sample a window of each level cropped at
+``trunc(size / 2 - fixation / 2**i)``. With the bank's off-centre peak and the truncation, level ``i``'s peak
+sits 0.5 to 1.5 times ``2**i`` full-resolution pixels right of and below the fixation, and the window moves in
+whole steps of the level's pixels.
+
+By default, unlike the reference ``TorchFovea`` (spec section 3, bug B16), the weights are computed analytically
+for the actual fixation: no precomputed (2H-1)x(2W-1) filter bank, no crops, no truncation of fractional
+fixations, no Python loop over the batch.
 """
 
 from __future__ import annotations
@@ -33,6 +54,8 @@ import torch.nn.functional as F
 from torch import Tensor
 
 __all__ = [
+    "FOVEATION_WEIGHTS",
+    "PYRAMID_FILTERS",
     "Foveator",
     "band_weights",
     "binomial_taps",
@@ -45,7 +68,14 @@ __all__ = [
     "level_sizes",
     "pyr_down",
     "pyr_up",
+    "reference_band_weights",
+    "reference_filter_bank",
+    "reference_pyr_down",
+    "reference_pyr_up",
 ]
+
+PYRAMID_FILTERS = ("project", "reference")
+FOVEATION_WEIGHTS = ("analytic", "reference")
 
 _BINOMIAL = (1.0, 4.0, 6.0, 4.0, 1.0)
 
@@ -133,31 +163,69 @@ def _up_axis(x: Tensor, taps: Tensor, dim: int, n: int) -> Tensor:
     return torch.stack([even, odd], dim=dim + 1).flatten(dim, dim + 1).narrow(dim, 0, n)  # e0 o0 e1 o1 ...
 
 
-def laplacian_pyramid(images: Tensor, levels: int, taps: Tensor) -> tuple[list[Tensor], Tensor]:
+def reference_pyr_down(images: Tensor, taps: Tensor) -> Tensor:
+    """The reference's down-sampling: (B, C, H, W) -> (B, C, H // 2, W // 2).
+
+    The 5x5 blur (reflect padding), then bilinear resampling by 0.5 with ``align_corners=False``: output pixel
+    ``k`` reads the blurred signal at ``2k + 0.5``, the mean of samples ``2k`` and ``2k + 1`` on each axis.
+    """
+    return F.interpolate(blur(images, taps), scale_factor=0.5, mode="bilinear", align_corners=False)
+
+
+def reference_pyr_up(images: Tensor, size: tuple[int, int], taps: Tensor) -> Tensor:
+    """The reference's up-sampling: (B, C, h, w) -> (B, C, *size), ``size`` in {2h, 2h+1} x {2w, 2w+1}.
+
+    Bilinear upsampling to (2h, 2w) with ``align_corners=True`` (the corners of both grids coincide), the 5x5
+    blur (reflect padding), then a nearest-neighbour resize to ``size`` when that is one larger (odd).
+    """
+    b, c, h, w = images.shape
+    if not (2 * h <= size[0] <= 2 * h + 1 and 2 * w <= size[1] <= 2 * w + 1):
+        raise ValueError(f"reference_pyr_up: cannot upsample {h}x{w} to {tuple(size)}; expected {2 * h}x{2 * w} "
+                         "or one more")
+    up = blur(F.interpolate(images, size=(2 * h, 2 * w), mode="bilinear", align_corners=True), taps)
+    if tuple(up.shape[-2:]) != tuple(size):
+        up = F.interpolate(up, size=tuple(size), mode="nearest")
+    return up
+
+
+def _pyramid_ops(filters: str):
+    """(down, up) operators of a filter set, see :data:`PYRAMID_FILTERS`."""
+    if filters == "project":
+        return pyr_down, pyr_up
+    if filters == "reference":
+        return reference_pyr_down, reference_pyr_up
+    raise ValueError(f"filters must be one of {PYRAMID_FILTERS}, got {filters!r}")
+
+
+def laplacian_pyramid(images: Tensor, levels: int, taps: Tensor,
+                      filters: str = "project") -> tuple[list[Tensor], Tensor]:
     """Split (B, C, H, W) into ``levels`` band-pass images (finest first) and the low-pass residual.
 
-    Band ``i`` has shape (B, C, h_i, w_i) with ``h_0 = H`` and ``h_{i+1} = ceil(h_i / 2)``; the residual has the
-    size of the next level, ``ceil(h_{levels-1} / 2)``.
+    Band ``i`` has shape (B, C, h_i, w_i) with ``h_0 = H`` and ``h_{i+1} = ceil(h_i / 2)`` (``floor`` with the
+    reference filters); the residual has the size of the next level.
     """
+    down_op, up_op = _pyramid_ops(filters)
     bands = []
     current = images
     for _ in range(levels):
-        down = pyr_down(current, taps)
-        bands.append(current - pyr_up(down, current.shape[-2:], taps))
+        down = down_op(current, taps)
+        bands.append(current - up_op(down, current.shape[-2:], taps))
         current = down
     return bands, current
 
 
-def collapse(bands: Sequence[Tensor], lowpass: Tensor, weights: Sequence[Tensor] | None, taps: Tensor) -> Tensor:
+def collapse(bands: Sequence[Tensor], lowpass: Tensor, weights: Sequence[Tensor] | None, taps: Tensor,
+             filters: str = "project") -> Tensor:
     """Rebuild coarse to fine: ``F = lowpass``; for each band from the coarsest, ``F = up(F) + L_i * G_i``.
 
     ``weights[i]`` is (B, 1, h_i, w_i) and broadcasts over channels; ``None`` means every weight is one (plain
-    reconstruction). The low-pass residual is never weighted.
+    reconstruction). The low-pass residual is never weighted. ``filters`` must be the pyramid's.
     """
+    _, up_op = _pyramid_ops(filters)
     result = lowpass
     for i in reversed(range(len(bands))):
         # In place on the fresh upsampled tensor: saves full-resolution allocations, which dominate on CPU.
-        result = pyr_up(result, bands[i].shape[-2:], taps)
+        result = up_op(result, bands[i].shape[-2:], taps)
         result = result.add_(bands[i]) if weights is None else result.addcmul_(bands[i], weights[i])
     return result
 
@@ -165,37 +233,92 @@ def collapse(bands: Sequence[Tensor], lowpass: Tensor, weights: Sequence[Tensor]
 # ------------------------------------------------------------------------------------------------ weights
 
 
-def level_sizes(height: int, width: int, levels: int) -> list[tuple[int, int]]:
-    """(h_i, w_i) of the ``levels`` bands of an H x W image: each level is ``ceil`` of half the previous one."""
+def level_sizes(height: int, width: int, levels: int, filters: str = "project") -> list[tuple[int, int]]:
+    """(h_i, w_i) of the ``levels`` bands of an H x W image: each level is ``ceil`` of half the previous one
+    (``floor`` with the reference filters)."""
+    _pyramid_ops(filters)
+    extra = 1 if filters == "project" else 0
     sizes = [(height, width)]
     for _ in range(levels - 1):
         h, w = sizes[-1]
-        sizes.append(((h + 1) // 2, (w + 1) // 2))
+        sizes.append(((h + extra) // 2, (w + extra) // 2))
     return sizes
 
 
-def _axis_gaussian(centre: Tensor, length: int, scale: int, sigma: float) -> Tensor:
-    """exp(-(k * scale - centre)^2 / (2 sigma^2)) for k in range(length): (B,) centres -> (B, length)."""
+def _axis_gaussian(centre: Tensor, length: int, scale: int, sigma: float, shift: float = 0.0) -> Tensor:
+    """exp(-(k * scale + shift - centre)^2 / (2 sigma^2)) for k in range(length): (B,) centres -> (B, length)."""
     positions = torch.arange(length, dtype=centre.dtype, device=centre.device) * scale
+    if shift:
+        positions = positions + shift
     return torch.exp(-((positions - centre[:, None]) ** 2) / (2.0 * sigma**2))
 
 
-def band_weights(fixations: Tensor, sizes: Sequence[tuple[int, int]], sigma: float) -> list[Tensor]:
+def band_weights(fixations: Tensor, sizes: Sequence[tuple[int, int]], sigma: float,
+                 filters: str = "project") -> list[Tensor]:
     """Gaussian weight map of each pyramid level: a list of (B, 1, h_i, w_i) tensors in [0, 1].
 
     ``fixations`` (B, 2) are (x, y) in full-resolution pixels, used as given (no clamping here). ``sizes[i]`` is
-    level ``i``'s (h_i, w_i); its pixel (u, v) sits at full-resolution (u * 2**i, v * 2**i). ``sigma`` is in
-    full-resolution pixels at every level, so the fall-off is the same in image space. The map equals exactly 1
-    where the level's grid hits the fixation.
+    level ``i``'s (h_i, w_i); its pixel (u, v) sits at full-resolution (u * 2**i, v * 2**i), or at the centre
+    of the 2**i x 2**i block it averages, (u * 2**i + (2**i - 1) / 2, ...), with the reference filters.
+    ``sigma`` is in full-resolution pixels at every level, so the fall-off is the same in image space. The map
+    equals exactly 1 where the level's grid hits the fixation.
     """
+    _pyramid_ops(filters)
     if sigma <= 0 or not math.isfinite(sigma):
         raise ValueError(f"sigma must be a positive finite number of pixels, got {sigma}")
     weights = []
     for i, (h, w) in enumerate(sizes):
         # The 2-D Gaussian is separable: an outer product of two 1-D profiles costs O(h + w) exponentials.
-        gx = _axis_gaussian(fixations[:, 0], w, 2**i, sigma)
-        gy = _axis_gaussian(fixations[:, 1], h, 2**i, sigma)
+        shift = 0.0 if filters == "project" else (2**i - 1) / 2.0
+        gx = _axis_gaussian(fixations[:, 0], w, 2**i, sigma, shift)
+        gy = _axis_gaussian(fixations[:, 1], h, 2**i, sigma, shift)
         weights.append((gy[:, :, None] * gx[:, None, :]).unsqueeze(1))
+    return weights
+
+
+def reference_filter_bank(height: int, width: int, sigma: float, levels: int,
+                          dtype: torch.dtype = torch.float64, device: torch.device | str | None = None) -> list[Tensor]:
+    """The reference's weight maps for H x W images: ``levels`` tensors, level ``i`` of shape (r_i, c_i).
+
+    Level 0 is ``exp(-(x^2 + y^2) / (2 sigma^2))`` over column offsets ``x = -W .. W-2`` and row offsets
+    ``y = -H .. H-2`` (one short at each end, B16: (2H-1) x (2W-1)), whose maximum, 1, is at row H, column W;
+    level ``i + 1`` is :func:`reference_pyr_down` of level ``i``. Computed in float64, returned in ``dtype``.
+    """
+    if sigma <= 0 or not math.isfinite(sigma):
+        raise ValueError(f"sigma must be a positive finite number of pixels, got {sigma}")
+    rows, cols = 2 * height, 2 * width  # floor(factor * size) with the reference's factor 2
+    xs = torch.arange(-(cols // 2), cols - cols // 2 - 1, dtype=torch.float64, device=device)
+    ys = torch.arange(-(rows // 2), rows - rows // 2 - 1, dtype=torch.float64, device=device)
+    base = torch.exp(-(xs[None, :] ** 2 + ys[:, None] ** 2) / (2.0 * sigma**2))
+    current = (base / base.max())[None, None]
+    taps = binomial_taps(torch.float64, device)
+    bank = []
+    for _ in range(levels):
+        bank.append(current[0, 0].to(dtype))
+        current = reference_pyr_down(current, taps)
+    return bank
+
+
+def reference_band_weights(fixations: Tensor, sizes: Sequence[tuple[int, int]], bank: Sequence[Tensor]) -> list[Tensor]:
+    """The reference's weight map of each level: (B, 1, h_i, w_i) windows of :func:`reference_filter_bank`.
+
+    Level ``i``'s window starts at column ``trunc(c_i / 2 - x / 2**i)`` and row ``trunc(r_i / 2 - y / 2**i)``
+    for a fixation (x, y) in full-resolution pixels, (r_i, c_i) being the bank level's shape. For fixations
+    inside the image the window always lies inside the bank; it is clamped to it otherwise (where the reference
+    would crop a smaller window and stretch it).
+    """
+    weights = []
+    for i, (h, w) in enumerate(sizes):
+        level = bank[i]
+        rows, cols = level.shape
+        if h > rows or w > cols:
+            raise ValueError(f"level {i} is {h}x{w}, larger than the reference weight map {rows}x{cols}")
+        scaled = fixations.to(level.device) / 2**i
+        left = torch.trunc(cols / 2 - scaled[:, 0]).long().clamp(0, cols - w)
+        top = torch.trunc(rows / 2 - scaled[:, 1]).long().clamp(0, rows - h)
+        index_y = top[:, None] + torch.arange(h, device=level.device)
+        index_x = left[:, None] + torch.arange(w, device=level.device)
+        weights.append(level[index_y[:, :, None], index_x[:, None, :]].unsqueeze(1))
     return weights
 
 
@@ -240,6 +363,12 @@ class Foveator(torch.nn.Module):
     Args:
         sigma: Gaussian width in full-resolution pixels; ``None`` means ``min(H, W) / 6`` of each input.
         levels: number of band-pass levels (>= 1); the low-pass residual is ``2**levels`` times smaller.
+        filters: the pyramid's down/up operators, "project" (decimation and zero insertion, the default) or
+            "reference" (the reference's blur + bilinear resampling, which needs both sides >= ``2**levels``);
+            see the module docstring.
+        weights: the band weights, "analytic" (a Gaussian centred on the fixation at every level, the default)
+            or "reference" (windows of the reference's precomputed, down-sampled Gaussian, cropped at truncated
+            positions; built once per image size and kept, not saved in checkpoints).
 
     The blur taps are a non-persistent buffer: ``.to(device)`` moves them, checkpoints do not store them. Inputs
     of another dtype or device than the buffer still work (the taps are cast to the input).
@@ -247,14 +376,21 @@ class Foveator(torch.nn.Module):
 
     taps: Tensor
 
-    def __init__(self, sigma: float | None = None, levels: int = 5) -> None:
+    def __init__(self, sigma: float | None = None, levels: int = 5, filters: str = "project",
+                 weights: str = "analytic") -> None:
         super().__init__()
         if levels < 1:
             raise ValueError(f"levels must be >= 1, got {levels}")
+        _pyramid_ops(filters)
+        if weights not in FOVEATION_WEIGHTS:
+            raise ValueError(f"weights must be one of {FOVEATION_WEIGHTS}, got {weights!r}")
         if sigma is not None and (sigma <= 0 or not math.isfinite(sigma)):
             raise ValueError(f"sigma must be a positive finite number of pixels, got {sigma}")
         self.sigma = sigma
         self.levels = levels
+        self.filters = filters
+        self.weights = weights
+        self._banks: dict[tuple, list[Tensor]] = {}
         self.register_buffer("taps", binomial_taps(), persistent=False)
 
     def forward(self, images: Tensor, fixations: Tensor, weights_one: bool = False) -> Tensor:
@@ -267,32 +403,51 @@ class Foveator(torch.nn.Module):
         _check_images(images)
         fix = _checked_fixations(images, fixations)
         taps = self.taps.to(device=images.device, dtype=images.dtype)
-        bands, lowpass = laplacian_pyramid(images, self.levels, taps)
+        if self.filters == "reference" and min(images.shape[-2:]) < 2**self.levels:
+            raise ValueError(f"the reference filters halve each side (rounding down) {self.levels} times: the "
+                             f"images need H, W >= {2**self.levels}, got {tuple(images.shape[-2:])}")
+        bands, lowpass = laplacian_pyramid(images, self.levels, taps, self.filters)
         weights = None
         if not weights_one:
             height, width = images.shape[-2:]
             sigma = default_sigma(height, width) if self.sigma is None else self.sigma
-            weights = band_weights(fix, [band.shape[-2:] for band in bands], sigma)
-        return collapse(bands, lowpass, weights, taps)
+            sizes = [band.shape[-2:] for band in bands]
+            if self.weights == "analytic":
+                weights = band_weights(fix, sizes, sigma, self.filters)
+            else:
+                weights = reference_band_weights(fix, sizes, self._bank(height, width, sigma, images))
+        return collapse(bands, lowpass, weights, taps, self.filters)
+
+    def _bank(self, height: int, width: int, sigma: float, like: Tensor) -> list[Tensor]:
+        """The reference weight maps for this image size, built on first use and kept (a few per size)."""
+        key = (height, width, float(sigma), like.dtype, like.device)
+        if key not in self._banks:
+            if len(self._banks) >= 8:
+                self._banks.pop(next(iter(self._banks)))
+            self._banks[key] = reference_filter_bank(height, width, sigma, self.levels, like.dtype, like.device)
+        return self._banks[key]
 
     def extra_repr(self) -> str:
-        return f"sigma={self.sigma}, levels={self.levels}"
+        return f"sigma={self.sigma}, levels={self.levels}, filters={self.filters!r}, weights={self.weights!r}"
 
 
 def foveate(
-    images: Tensor, fixations: Tensor, sigma: float | None = None, levels: int = 5, weights_one: bool = False
+    images: Tensor, fixations: Tensor, sigma: float | None = None, levels: int = 5, weights_one: bool = False,
+    filters: str = "project", weights: str = "analytic",
 ) -> Tensor:
     """Foveate a batch in one pass: (B, C, H, W) images, (B, 2) fixations (x, y) in pixels -> (B, C, H, W).
 
     ``sigma`` is in full-resolution pixels (default ``min(H, W) / 6``). Fixations outside the image are clamped
-    into it; NaN fixations and wrong shapes raise ValueError. See :class:`Foveator`.
+    into it; NaN fixations and wrong shapes raise ValueError. See :class:`Foveator` (``filters`` and ``weights``
+    included).
     """
     # No .to(device) needed: forward casts the taps to the input's device and dtype.
-    return Foveator(sigma, levels)(images, fixations, weights_one=weights_one)
+    return Foveator(sigma, levels, filters, weights)(images, fixations, weights_one=weights_one)
 
 
 def foveate_per_sample(
-    images: Tensor, fixations: Tensor, sigma: float | None = None, levels: int = 5, weights_one: bool = False
+    images: Tensor, fixations: Tensor, sigma: float | None = None, levels: int = 5, weights_one: bool = False,
+    filters: str = "project", weights: str = "analytic",
 ) -> Tensor:
     """:func:`foveate` one sample at a time (a Python loop over the batch, as the reference does).
 
@@ -300,6 +455,6 @@ def foveate_per_sample(
     """
     _check_images(images)
     fix = _checked_fixations(images, fixations)
-    model = Foveator(sigma, levels)
+    model = Foveator(sigma, levels, filters, weights)
     outputs = [model(images[b : b + 1], fix[b : b + 1], weights_one=weights_one) for b in range(images.shape[0])]
     return torch.cat(outputs, dim=0) if outputs else images.clone()

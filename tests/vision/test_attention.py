@@ -92,3 +92,20 @@ def test_channels_last_observer_matches_the_default_layout():
     torch.testing.assert_close(maps_fast, maps_slow, atol=1e-3, rtol=0)
     torch.testing.assert_close(feats_fast, feats_slow, atol=1e-3, rtol=1e-3)
     assert fast.fingerprint != slow.fingerprint  # maps of one layout are never served to the other
+
+
+def test_a_damaged_disk_cache_entry_is_recomputed_and_rewritten(tmp_path, caplog):
+    import logging
+
+    from drive.vision.attention import BottomUpCache
+
+    cache = BottomUpCache(memory_mb=0, directory=tmp_path)
+    value = (torch.ones(2, 1, 3, 4), torch.zeros(2, 5, 3, 4))
+    cache.put("clip", value)
+    (tmp_path / "clip.pt").write_bytes(b"cut short")
+    with caplog.at_level(logging.WARNING, logger="drive.vision"):
+        assert cache.get("clip") is None  # a miss: the caller recomputes
+    assert "clip.pt is unreadable" in caplog.text and "recomputing and rewriting" in caplog.text
+    cache.put("clip", value)
+    again = BottomUpCache(memory_mb=0, directory=tmp_path).get("clip")
+    assert again is not None and torch.equal(again[0], value[0])
