@@ -1,9 +1,13 @@
 """``drive-predict VIDEO --checkpoint CKPT``: a trained agent's per-frame accident score and fixation on any
-video file (any size and frame rate), as CSV and JSON, and optionally an overlay MP4."""
+video file (any size, length and frame rate), as CSV and JSON, and optionally an overlay MP4.
+
+The video is streamed: memory is bounded by the agent's input size, not by the video's length or resolution.
+"""
 
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from pathlib import Path
 
@@ -18,8 +22,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--overlay", action="store_true", help="also write overlay.mp4")
     parser.add_argument("--device", default="cpu")
     args = parser.parse_args(argv)
+    # Warnings (e.g. a frame rate far from the agent's training rate) are printed to stderr as they are found.
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s: %(message)s")
     out = Path(args.out or f"predictions/{Path(args.video).stem}")
-    result = predict(args.video, args.checkpoint, out, overlay=args.overlay, device=args.device)
+    try:
+        result = predict(args.video, args.checkpoint, out, overlay=args.overlay, device=args.device)
+    except (ValueError, OSError) as err:  # a bad video or checkpoint: DatasetError and CheckpointError name it
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     peak = max(result["steps"], key=lambda r: r["score"])
     print(f"{len(result['steps'])} steps at {result['fps']:.2f} per second; highest score {peak['score']:.3f} "
           f"at {peak['time']:.2f} s; written to {out}")
