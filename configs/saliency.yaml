@@ -2,6 +2,7 @@
 #   drive-train-saliency                                   # light model on the synthetic `small` data
 #   drive-train-saliency data=dada_small saliency=mlnet saliency.vgg16_weights=/path/vgg16.pth
 defaults:
+  - saliency_schema   # the structured schema (drive.training.saliency.SaliencyTrainConfig)
   - data: synthetic_small
   - saliency: light
   - _self_

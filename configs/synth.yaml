@@ -2,6 +2,7 @@
 #   drive-synth                      # the `small` preset into data/synthetic/small
 #   drive-synth synth=tiny out=/tmp/tiny synth.seed=3 synth.scene.noise=0
 defaults:
+  - synth_schema     # the structured schema (drive.cli.synth.SynthRun): every knob exists and typos are errors
   - synth: small
   - _self_
 

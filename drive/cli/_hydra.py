@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TypeVar
 
@@ -9,9 +11,49 @@ from omegaconf import OmegaConf
 
 CONFIGS = str(Path(__file__).resolve().parents[2] / "configs")
 
+
+def _resume_or(resume, fresh: str) -> str:
+    """``hydra.run.dir`` of drive-train: a resumed run logs into its own folder, a new one into ``fresh``."""
+    return fresh if resume in (None, "") else str(resume)
+
+
+def _hydra_subdir(resume, stamp: str) -> str:
+    """Where Hydra records the config and overrides: ``.hydra`` for a new run; a resumed run keeps the original
+    record (sweep aggregation groups runs by it) and adds its own beside it."""
+    return ".hydra" if resume in (None, "") else f".hydra/resume_{stamp}"
+
+
+OmegaConf.register_new_resolver("drive.resume_or", _resume_or, replace=True)
+OmegaConf.register_new_resolver("drive.hydra_subdir", _hydra_subdir, replace=True)
+
 T = TypeVar("T")
+
+
+def register_schema(name: str, schema: type) -> None:
+    """Put an app's structured schema into Hydra's config store as ``name``; the app's primary YAML lists it
+    first in its defaults, so every documented knob exists (``synth.seed=3`` needs no ``+``) and a typo in an
+    override is an error naming the key, at composition, before anything runs."""
+    from hydra.core.config_store import ConfigStore
+
+    ConfigStore.instance().store(name=name, node=schema)
 
 
 def to_schema(schema: type[T], node) -> T:
     """``node`` merged into the structured ``schema``: an unknown or mistyped key anywhere is an error naming it."""
     return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(schema), node))
+
+
+@contextmanager
+def user_errors():
+    """Report a fault in the user's config, data or output folder as one ``error:`` line and exit 2, instead of a
+    traceback: these errors name the file or key and say what to do; a traceback would only bury that."""
+    from ..data.errors import DatasetError
+    from ..data.synthetic.generator import OutputRefused
+    from ..fileio import CheckpointError
+    from ..training.preflight import PreflightError
+
+    try:
+        yield
+    except (DatasetError, OutputRefused, PreflightError, CheckpointError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        sys.exit(2)

@@ -3,13 +3,30 @@
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass, field
 
 import hydra
 from omegaconf import DictConfig
 
 from ..data.synthetic import SynthConfig
 from ..data.synthetic.pipeline import synthesize
-from ._hydra import CONFIGS, to_schema
+from ._hydra import CONFIGS, register_schema, to_schema, user_errors
+
+
+@dataclass
+class SynthRun:
+    """``drive-synth`` (``configs/synth.yaml``): a preset from ``configs/synth/`` and where to write it."""
+
+    synth: SynthConfig = field(default_factory=SynthConfig)
+    out: str = "data/synthetic/${synth.name}"
+    """Dataset root; each layout goes into ``<out>/<layout>``. Must be absent, empty or this preset's dataset."""
+    workers: int = 1
+    """Processes drawing clips in parallel (results do not depend on it)."""
+    validate: bool = True
+    """Run the validator on every written layout and fail on any problem."""
+
+
+register_schema("synth_schema", SynthRun)
 
 
 def to_synth_config(node) -> SynthConfig:
@@ -19,7 +36,8 @@ def to_synth_config(node) -> SynthConfig:
 
 @hydra.main(version_base="1.3", config_path=CONFIGS, config_name="synth")
 def run(cfg: DictConfig) -> None:
-    problems = synthesize(to_synth_config(cfg.synth), cfg.out, workers=cfg.workers, check=cfg.validate)
+    with user_errors():
+        problems = synthesize(to_synth_config(cfg.synth), cfg.out, workers=cfg.workers, check=cfg.validate)
     if problems:
         sys.exit(1)
 

@@ -1,20 +1,17 @@
 """The DashCam environment (gymnasium ``drive/DashCam-v0``), its batched form, rewards and actions.
 
-Importing this package registers the environment, so ``gymnasium.make("drive/DashCam-v0")`` works after
-``import drive.env`` (or, without the import, ``gymnasium.make("drive.env:drive/DashCam-v0")``).
+The installed package registers the environment through gymnasium's plugin entry point (see
+:mod:`drive.registration`), and importing this package registers it too, so ``gymnasium.make("drive/DashCam-v0")``
+works either way (or ``gymnasium.make("drive.env:drive/DashCam-v0")``, which imports this package on demand).
 """
 
-import gymnasium
-
+from ..registration import ENV_ID, register_envs
 from .batch import BatchDashCamEnv
 from .config import EnvConfig
 from .dashcam import DashCamEnv
 from .defaults import default_dataset, default_observer, make_observer
 
-ENV_ID = "drive/DashCam-v0"
-
-if ENV_ID not in gymnasium.registry:
-    gymnasium.register(ENV_ID, entry_point="drive.env.dashcam:DashCamEnv")
+register_envs()
 
 __all__ = ["ENV_ID", "BatchDashCamEnv", "DashCamEnv", "EnvConfig", "default_dataset", "default_observer",
            "make_observer"]

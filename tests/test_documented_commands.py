@@ -1,0 +1,112 @@
+"""Every ``drive-*`` Hydra command line quoted in the README, data/README.md, docs/ and the config headers
+composes (Hydra's compose API: nothing runs), so a documented override that does not exist fails the suite."""
+
+import re
+from itertools import product
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+import drive.cli.synth  # noqa: F401  (each app registers its schema on import)
+import drive.cli.train  # noqa: F401
+import drive.cli.train_saliency  # noqa: F401
+from drive.cli._hydra import CONFIGS
+
+ROOT = Path(__file__).resolve().parents[1]
+APPS = {"drive-synth": "synth", "drive-train": "train", "drive-train-saliency": "saliency"}
+DOCUMENTS = [ROOT / "README.md", ROOT / "data" / "README.md", *sorted((ROOT / "docs").glob("*.md")),
+             *sorted((ROOT / "configs").rglob("*.yaml"))]
+COMMAND = re.compile(r"(?<![\w/-])(drive-synth|drive-train-saliency|drive-train)(?![\w-])")
+ALTERNATIVE = "\u2016"  # stands for a table's escaped ``\|`` while a line is split
+
+
+def _command_lines(path: Path):
+    """(line number, text after the command name, app) of each quoted command, comments cut off."""
+    for number, line in enumerate(path.read_text().splitlines(), 1):
+        if path.suffix == ".yaml":
+            if not line.lstrip().startswith("#"):
+                continue
+            line = line.lstrip()[1:]
+        line = line.replace("\\|", ALTERNATIVE)
+        for match in COMMAND.finditer(line):
+            rest = re.split(r"`|\||\s#\s|;|\)", line[match.end():])[0]
+            yield number, rest, match.group(1)
+
+
+def _overrides(rest: str) -> tuple[str | None, list[list[str]]] | None:
+    """The config name and, per override, its alternatives; None when the text is prose, not a command."""
+    tokens = [t.removeprefix("[") for t in rest.split()]  # [arg] marks an optional argument
+    tokens = [t.removesuffix("]") if "=[" not in t else t for t in tokens]
+    config, choices = None, []
+    i = 0
+    while i < len(tokens):
+        token = tokens[i]
+        if token == "--config-name":
+            config, i = tokens[i + 1], i + 2
+            continue
+        if token in ("-m", "--multirun") or token.startswith("hydra") or "…" in token or "..." in token:
+            i += 1
+            continue
+        if "=" not in token:
+            break  # prose follows the command
+        key, value = token.split("=", 1)
+        value = re.sub(r"<[^>]*>", "PLACEHOLDER", value)  # outputs/train/<time>: the user types a real one
+        values = [value] if value.startswith("[") else re.split(f"[{ALTERNATIVE},]", value)
+        choices.append([f"{key}={v}" for v in values])
+        i += 1
+    return config, choices
+
+
+def documented_commands() -> list[tuple[str, str, list[str]]]:
+    """(where, config name, overrides) for every quoted command line; ``a\\|b`` alternatives and comma sweeps
+    expand into one line per value, ``[...]`` marks optional arguments, ``…`` placeholders are dropped."""
+    found, seen = [], set()
+    for path in DOCUMENTS:
+        for number, rest, app in _command_lines(path):
+            config, choices = _overrides(rest)
+            for combo in product(*choices):
+                key = (config or APPS[app], combo)
+                if key not in seen:  # compose each distinct line once
+                    seen.add(key)
+                    found.append((f"{path.relative_to(ROOT)}:{number}", *key[:1], list(combo)))
+    return found
+
+
+COMMANDS = documented_commands()
+
+
+def test_the_documents_quote_commands_of_every_app():
+    assert {"synth", "train", "saliency", "bench", "bench_saliency"} <= {config for _, config, _ in COMMANDS}
+    readme = [o for where, config, o in COMMANDS if where.startswith("README.md") and config == "synth"]
+    assert ["synth=tiny", "synth.scene.noise=0", "synth.seed=3"] in readme  # the example once broken
+    assert any(o == ["agent=no_fixation", "env=reference"] for _, _, o in COMMANDS)  # a table's alternatives
+
+
+@pytest.mark.parametrize(("where", "config", "overrides"), COMMANDS,
+                         ids=[f"{w} {c} {' '.join(o)}" for w, c, o in COMMANDS])
+def test_documented_command_composes(where, config, overrides):
+    with initialize_config_dir(config_dir=CONFIGS, version_base="1.3"):
+        cfg = compose(config, overrides=overrides)
+    for override in overrides:
+        key = override.split("=", 1)[0]
+        if "." in key:  # a knob, not a group choice: it exists in the composed config
+            assert OmegaConf.select(cfg, key, default="<absent>") != "<absent>", f"{where}: {override}"
+
+
+@pytest.mark.parametrize(("config", "override", "key"), [
+    ("synth", "synth.sed=3", "sed"), ("train", "train.epoch=3", "epoch"), ("saliency", "epoch=3", "epoch"),
+    ("synth", "workers=two", "workers"),
+])
+def test_a_mistyped_override_is_an_error_naming_the_key(config, override, key):
+    with initialize_config_dir(config_dir=CONFIGS, version_base="1.3"), pytest.raises(Exception, match=key):
+        compose(config, overrides=[override])
+
+
+def test_any_schema_knob_overrides_without_plus():
+    with initialize_config_dir(config_dir=CONFIGS, version_base="1.3"):
+        cfg = compose("synth", overrides=["synth=tiny", "synth.seed=3", "synth.scene.noise=0", "synth.codec=FFV1"])
+        assert (cfg.synth.seed, cfg.synth.scene.noise, cfg.synth.codec) == (3, 0, "FFV1")
+        cfg = compose("train", overrides=["env.foveation_levels=4", "agent.target_entropy=-2.0"])
+        assert cfg.env.foveation_levels == 4 and cfg.agent.target_entropy == -2.0
