@@ -5,6 +5,7 @@
 #   drive-train experiment=sac_ae_mlnet saliency.checkpoint=/path/mlnet.pt
 #   drive-train -m seed=0,1,2 agent=sac_rae,sl          # a sweep; then scripts/aggregate_runs.py multirun/...
 defaults:
+  - train_schema       # the structured schema (drive.training.rl.TrainConfig): every knob exists, typos are errors
   - data: synthetic_small
   - saliency: light
   - env: default
@@ -38,8 +39,9 @@ train:
   checkpoint_buffer: true   # keep the replay buffer in epoch checkpoints, for an exact resume
 
 hydra:
-  run:
-    dir: outputs/train/${now:%Y-%m-%d_%H-%M-%S}
+  run:   # a resumed run (resume=RUN_DIR) logs into RUN_DIR; Hydra's record of it goes to RUN_DIR/.hydra/resume_<time>
+    dir: ${drive.resume_or:${resume},outputs/train/${now:%Y-%m-%d_%H-%M-%S}}
+  output_subdir: ${drive.hydra_subdir:${resume},${now:%Y-%m-%d_%H-%M-%S}}
   sweep:
     dir: multirun/train/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.num}   # runs are grouped by their overrides (.hydra/overrides.yaml), not by folder name

@@ -32,6 +32,34 @@ def seed_everything(seed: int, deterministic: bool = False) -> np.random.Generat
     return np.random.default_rng(seed)
 
 
+def rng_states() -> dict:
+    """The Python, NumPy and torch generator states (CUDA too, once CUDA is in use) as tensors and plain values,
+    so a checkpoint holding them loads with ``weights_only=True``; :func:`restore_rng_states` puts them back."""
+    import torch
+
+    name, keys, pos, has_gauss, cached = np.random.get_state()  # noqa: NPY002  (the global stream, for resume)
+    states = {"python": random.getstate(), "torch": torch.get_rng_state(),
+              "numpy": {"name": name, "keys": torch.from_numpy(keys.astype(np.int64)), "pos": int(pos),
+                        "has_gauss": int(has_gauss), "cached": float(cached)}}
+    if torch.cuda.is_available() and torch.cuda.is_initialized():
+        states["cuda"] = torch.cuda.get_rng_state_all()
+    return states
+
+
+def restore_rng_states(states: dict) -> None:
+    """Undo :func:`rng_states`. CUDA states are restored when saved and a CUDA device is present."""
+    import torch
+
+    random.setstate(states["python"])
+    torch.set_rng_state(states["torch"])
+    n = states["numpy"]
+    np.random.set_state((n["name"], n["keys"].numpy().astype(np.uint32), n["pos"], n["has_gauss"],  # noqa: NPY002
+                         n["cached"]))
+    if states.get("cuda") is not None and torch.cuda.is_available():
+        saved = states["cuda"][: torch.cuda.device_count()]
+        torch.cuda.set_rng_state_all([s.cpu() for s in saved])
+
+
 def derive_rng(seed: int, *keys: int | str) -> np.random.Generator:
     """An independent generator for one item (a clip, a split) of a seeded job.
 

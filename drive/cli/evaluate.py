@@ -17,19 +17,30 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--checkpoint", help="instead of a dump: an agent checkpoint to play over --split")
     parser.add_argument("--split", default="testing", help="with --checkpoint: the split of its training data")
     parser.add_argument("--protocols", nargs="+", default=["corrected", "drive2021"], choices=sorted(PROTOCOLS))
-    parser.add_argument("--baselines", nargs="*", default=list(BASELINES), choices=BASELINES)
+    parser.add_argument("--baselines", nargs="*", default=None, choices=BASELINES,
+                        help="default: all that apply (the oracle only where the data has its risk signal); one "
+                             "named here that cannot apply is an error before anything is played")
     parser.add_argument("--bootstrap", type=int, default=0, help="resamples for 95%% intervals (0: none)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default=None, help="output folder (default: next to the dump, eval/)")
     args = parser.parse_args(argv)
     if (args.dump is None) == (args.checkpoint is None):
         parser.error("give either a score dump or --checkpoint")
+    asked_oracle = args.baselines is not None and "oracle" in args.baselines
+    args.baselines = list(BASELINES) if args.baselines is None else args.baselines
     if args.checkpoint:
         from ..training.predict import score_split
 
+        if asked_oracle and (problem := _oracle_preflight(args.checkpoint, args.split)):
+            print(f"error: {problem}", file=sys.stderr)
+            return 2
         base = Path(args.out) if args.out else Path(args.checkpoint).parent.parent / f"eval_{args.split}"
         args.dump = score_split(args.checkpoint, args.split, base / "scores.npz")
     dump = load_dump(args.dump)
+    if asked_oracle and "risk" not in dump:
+        print(f"error: {args.dump}: the oracle baseline needs the dump's risk signal, which it does not hold "
+              "(only synthetic data has one)", file=sys.stderr)
+        return 2
     out = Path(args.out) if args.out else Path(args.dump).parent / "eval"
     results = evaluate_dump(dump, args.protocols, args.baselines, args.bootstrap, args.seed)
     write_report(results, out)
@@ -37,6 +48,16 @@ def main(argv: list[str] | None = None) -> int:
     print(markdown(results))
     print(f"written to {out}: metrics.json, metrics.md, curves.png, scores.png")
     return 0
+
+
+def _oracle_preflight(checkpoint: str, split: str) -> str | None:
+    """Why the oracle cannot score ``split`` of the checkpoint's data, found from the lists alone (or None)."""
+    from ..training.checkpoints import load_checkpoint
+    from ..training.preflight import risk_problems
+    from ..training.saliency import DataConfig
+
+    problems = risk_problems(DataConfig(**load_checkpoint(checkpoint, kind="agent")["config"]["data"]), split)
+    return "; ".join(problems) or None
 
 
 if __name__ == "__main__":

@@ -11,7 +11,9 @@ from omegaconf import DictConfig
 from torch.utils.tensorboard import SummaryWriter
 
 from ..training.saliency import SaliencyTrainConfig, train_saliency
-from ._hydra import CONFIGS, to_schema
+from ._hydra import CONFIGS, register_schema, to_schema, user_errors
+
+register_schema("saliency_schema", SaliencyTrainConfig)
 
 
 def to_config(cfg) -> SaliencyTrainConfig:
@@ -24,7 +26,7 @@ def run(cfg: DictConfig) -> float:
     logging.getLogger("drive").setLevel(logging.INFO)
     config = to_config(cfg)
     run_dir = Path(HydraConfig.get().runtime.output_dir)
-    with SummaryWriter(run_dir / "tb") as writer:
+    with user_errors(), SummaryWriter(run_dir / "tb") as writer:
         summary = train_saliency(config, run_dir, writer)
     best = summary["best"]
     print(f"best epoch {best['epoch']}: val CC {best['val']['cc']:.3f}, SIM {best['val']['sim']:.3f}, "

@@ -89,17 +89,18 @@ class Letterbox:
 
 
 Transform = Resize | Letterbox
+TRANSFORMS = ("none", "resize", "letterbox")
 
 
 def make_transform(kind: str | None, size: tuple[int, int] | list[int] | None) -> Transform | None:
     """Build a transform from configuration: ``kind`` in {None, "none", "resize", "letterbox"}, size (H, W)."""
     if kind in (None, "none"):
         return None
+    if kind not in TRANSFORMS:
+        raise ValueError(f"unknown transform {kind!r}; expected one of {', '.join(map(repr, TRANSFORMS))}")
     if size is None or len(size) != 2 or min(size) <= 0:
         raise ValueError(f"transform {kind!r} needs size [H, W] with positive entries, got {size}")
     size = (int(size[0]), int(size[1]))
     if kind == "resize":
         return Resize(size)
-    if kind == "letterbox":
-        return Letterbox(size)
-    raise ValueError(f"unknown transform {kind!r}; expected 'none', 'resize' or 'letterbox'")
+    return Letterbox(size)

@@ -12,6 +12,10 @@ import torch
 
 import drive
 
+from ..fileio import CheckpointError, load_checkpoint, partial_path
+
+__all__ = ["CheckpointError", "code_version", "keep_last", "load_checkpoint", "machine_info", "save_checkpoint"]
+
 
 def code_version() -> str:
     """The package version and, in a git checkout, the commit (with ``+dirty`` for uncommitted changes)."""
@@ -49,18 +53,10 @@ def save_checkpoint(path: str | Path, payload: dict) -> Path:
     """Write ``payload`` to ``path`` via a temporary file and a rename, so a crash never leaves half a file."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")
+    tmp = partial_path(path)
     torch.save(payload, tmp)
     os.replace(tmp, path)
     return path
-
-
-def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict:
-    """Load a checkpoint written by :func:`save_checkpoint` (tensors and plain Python values only)."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: checkpoint not found")
-    return torch.load(path, map_location=map_location, weights_only=True)
 
 
 def keep_last(directory: str | Path, pattern: str, keep: int) -> list[Path]:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import logging
 import math
-import random
+import re
 import time
 from dataclasses import asdict, dataclass, field
 from functools import partial
@@ -21,13 +21,14 @@ import torch
 from tqdm import tqdm
 
 from ..agent import AgentConfig, ReplayBuffer, build_agent
-from ..data.video import atomic_write_text
+from ..data.video import atomic_write_text, partial_path
 from ..env import BatchDashCamEnv, EnvConfig, make_observer
 from ..evaluation.protocols import evaluate
-from ..seeding import seed_everything
-from .checkpoints import code_version, keep_last, load_checkpoint, machine_info, save_checkpoint
+from ..seeding import restore_rng_states, rng_states, seed_everything
+from .checkpoints import CheckpointError, code_version, keep_last, load_checkpoint, machine_info, save_checkpoint
 from .episodes import play_dataset
-from .rollout import collect_step, start
+from .preflight import PreflightError, check_train
+from .rollout import NonFiniteError, collect_step, start
 from .saliency import (
     DataConfig,
     SaliencyModelConfig,
@@ -40,6 +41,8 @@ from .saliency import (
 from .saliency import build_model as build_saliency
 
 log = logging.getLogger("drive.training")
+
+RUN_CONFIG = "config.json"  # the resolved config, written when a run starts (resume reads it before epoch 1)
 
 
 @dataclass
@@ -121,41 +124,74 @@ def saliency_model(cfg: TrainConfig, run_dir: Path, device):
                                 epochs=cfg.pretrain.epochs, loss=cfg.pretrain.loss,
                                 max_train_clips=cfg.pretrain.max_clips, max_val_clips=cfg.pretrain.max_clips)
     stage.data = DataConfig(**{**asdict(cfg.data), "test_split": None})
-    summary = train_saliency(stage, run_dir / "saliency")
+    summary = train_saliency(stage, run_dir / "saliency", resume=bool(cfg.resume))
     log.info("saliency network pretrained: val CC %.3f", summary["best"]["val"]["cc"])
     return build_saliency(SaliencyModelConfig(checkpoint=summary["best_checkpoint"])).to(device)
 
 
-def rng_states() -> dict:
-    """Python, NumPy and torch generator states as tensors and plain values (``weights_only``-loadable)."""
-    name, keys, pos, has_gauss, cached = np.random.get_state()  # noqa: NPY002  (the global stream, for resume)
-    return {"python": random.getstate(), "torch": torch.get_rng_state(),
-            "numpy": {"name": name, "keys": torch.from_numpy(keys.astype(np.int64)), "pos": int(pos),
-                      "has_gauss": int(has_gauss), "cached": float(cached)}}
+EPOCH_CHECKPOINT = re.compile(r"agent_epoch_(\d+)\.pt")
+
+#: Overrides that ``resume=RUN`` applies on top of the run's saved config: they change how long it runs, what it
+#: keeps and where it logs, never what it computes. Any other override is refused (it would silently not apply).
+RESUMABLE = ("train.epochs", "train.keep_checkpoints", "train.checkpoint_every_updates", "logger",
+             "logger.tensorboard")
 
 
-def restore_rng_states(states: dict) -> None:
-    random.setstate(states["python"])
-    torch.set_rng_state(states["torch"])
-    n = states["numpy"]
-    np.random.set_state((n["name"], n["keys"].numpy().astype(np.uint32), n["pos"], n["has_gauss"],  # noqa: NPY002
-                         n["cached"]))
+def epoch_checkpoints(run_dir: str | Path) -> list[Path]:
+    """A run's epoch checkpoints, oldest first, ordered by epoch number (not as text: 1000 comes after 999)."""
+    folder = Path(run_dir) / "checkpoints"
+    numbered = [(int(m.group(1)), p) for p in folder.glob("agent_epoch_*.pt")
+                if (m := EPOCH_CHECKPOINT.fullmatch(p.name))]
+    return [p for _, p in sorted(numbered)]
 
 
-def latest_checkpoint(run_dir: str | Path) -> Path:
-    """The newest epoch checkpoint of a run (what ``resume`` continues from)."""
-    numbered = sorted((Path(run_dir) / "checkpoints").glob("agent_epoch_*.pt"))
-    if not numbered:
-        raise FileNotFoundError(f"{run_dir}: no checkpoints/agent_epoch_*.pt to resume from")
-    return numbered[-1]
+def latest_checkpoint(run_dir: str | Path, map_location="cpu") -> tuple[Path, dict] | None:
+    """The newest intact epoch checkpoint of a run and its payload (None when the run has none yet). A newer one
+    that is truncated or unreadable is skipped with a warning that names it."""
+    for path in reversed(epoch_checkpoints(run_dir)):
+        try:
+            return path, load_checkpoint(path, map_location, kind="agent")
+        except CheckpointError as err:
+            log.warning("skipping %s; falling back to the previous epoch checkpoint", err)
+    return None
 
 
-def resume_config(run_dir: str | Path) -> TrainConfig:
-    """The resolved config a run was started with, set to resume it."""
+def _check_run_folder(run_dir: Path) -> None:
+    if run_dir.is_file():
+        kind = "a file"
+        try:
+            kind = f"a {load_checkpoint(run_dir).get('kind')} checkpoint file"
+        except CheckpointError:
+            pass
+        raise PreflightError([f"resume={run_dir} is {kind}; resume takes the run folder of a drive-train run "
+                              "(the folder holding checkpoints/ and config.json)"])
+    if not run_dir.is_dir():
+        raise PreflightError([f"resume={run_dir}: no such run folder"])
+    if not (run_dir / RUN_CONFIG).is_file() and not epoch_checkpoints(run_dir):
+        if list((run_dir / "checkpoints").glob("saliency_epoch_*.pt")):
+            raise PreflightError([f"resume={run_dir} is a drive-train-saliency run folder, not a drive-train run"])
+        raise PreflightError([f"resume={run_dir}: not a drive-train run folder (no {RUN_CONFIG} and no "
+                              "checkpoints/agent_epoch_*.pt)"])
+
+
+def resume_config(run_dir: str | Path, overrides: dict | None = None) -> TrainConfig:
+    """The resolved config a run was started with, set to resume it, with ``overrides`` (dotted key -> value,
+    keys from :data:`RESUMABLE` only) applied. Raises :class:`PreflightError` for any other key."""
     from omegaconf import OmegaConf
 
-    saved = load_checkpoint(latest_checkpoint(run_dir))["config"]
-    cfg = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(TrainConfig), saved))
+    run_dir = Path(run_dir)
+    _check_run_folder(run_dir)
+    refused = sorted(k for k in (overrides or {}) if k not in RESUMABLE)
+    if refused:
+        raise PreflightError([f"resume continues {run_dir} with its saved config; these overrides would change "
+                              f"what it computes and are refused: {', '.join(refused)} (allowed with resume: "
+                              f"{', '.join(RESUMABLE)})"])
+    found = latest_checkpoint(run_dir)
+    saved = found[1]["config"] if found else json.loads((run_dir / RUN_CONFIG).read_text())
+    node = OmegaConf.merge(OmegaConf.structured(TrainConfig), saved)
+    for key, value in (overrides or {}).items():
+        OmegaConf.update(node, key, value, merge=isinstance(value, dict))  # a group (logger=none) merges
+    cfg = OmegaConf.to_object(node)
     cfg.resume = str(run_dir)
     return cfg
 
@@ -180,17 +216,39 @@ def _reinforce_policy(agent, obs, hidden):
     return action, new_hidden
 
 
+def clip_lengths(dataset) -> list[int]:
+    """Steps per clip of a dataset (or a Subset of one), from its records when it has them (no decoding)."""
+    base, indices = dataset, range(len(dataset))
+    if isinstance(dataset, torch.utils.data.Subset):
+        base, indices = dataset.dataset, dataset.indices
+    records = getattr(base, "records", None)
+    interval = getattr(base, "frame_interval", 1)
+    if records is not None and all(hasattr(records[i], "sampled_indices") for i in indices):
+        return [len(records[i].sampled_indices(interval)) for i in indices]
+    return [dataset[i].num_frames for i in range(len(dataset))]
+
+
 def train(cfg: TrainConfig, run_dir: str | Path, writer=None) -> dict:
+    """Train, validate every epoch, keep the checkpoint best on validation, test it once; return the summary.
+
+    Before any compute the preflight checks the config and the data (every problem at once). With
+    ``cfg.resume`` the run continues from its newest intact epoch checkpoint, or, if it was killed before its
+    first epoch ended, from its saliency pretraining's last checkpoint.
+    """
     run_dir, started = Path(run_dir), time.perf_counter()
     seed_everything(cfg.seed, cfg.deterministic)
+    check_train(cfg, prepare=ensure_data)  # seconds; generates the synthetic data first if it is missing
     device = resolve_device(cfg.device)
-    ensure_data(cfg.data)
+    if not cfg.resume:
+        atomic_write_text(run_dir / RUN_CONFIG, json.dumps(asdict(cfg), indent=2))
     splits = {
         "train": _limit(open_split(cfg.data, cfg.data.train_split, train=True), cfg.train.max_train_clips),
         "val": _limit(open_split(cfg.data, cfg.data.val_split), cfg.train.max_val_clips),
         "test": _limit(open_split(cfg.data, cfg.data.test_split), cfg.train.max_test_clips),
     }
-    resumed = load_checkpoint(latest_checkpoint(run_dir), map_location="cpu") if cfg.resume else None
+    found = latest_checkpoint(run_dir) if cfg.resume else None
+    resumed = found[1] if found else None
+    last_good = found[0] if found else None  # what a stop on a non-finite number points the user to
     if resumed is not None:  # the saliency network of the interrupted run, not a new pretraining
         cfg.saliency.checkpoint = resumed["saliency_checkpoint"]
     observer = make_observer(saliency_model(cfg, run_dir, device), cfg.env, device)
@@ -200,8 +258,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, writer=None) -> dict:
     if writer is not None:
         writer.add_text("config", f"```\n{json.dumps(asdict(cfg), indent=2)}\n```")
         writer.add_scalar("model/agent_parameters", sum(p.numel() for p in agent.parameters()))
-    clip_length = splits["train"][0].num_frames
-    steps_per_epoch = math.ceil(len(splits["train"]) / cfg.train.env_batch) * clip_length
+    steps_per_epoch = math.ceil(sum(clip_lengths(splits["train"])) / cfg.train.env_batch)
     ckpt_dir, history, best = run_dir / "checkpoints", [], None
     buffer = None
     if cfg.agent.variant != "reinforce":
@@ -217,14 +274,20 @@ def train(cfg: TrainConfig, run_dir: str | Path, writer=None) -> dict:
         agent.restore(resumed["agent"])
         if buffer is not None:
             state = resumed["loop"]
-            buffer.load_state_dict(state["buffer"])
             env.restore(state["env"])
             hidden = state["hidden"]
             rollout = type(rollout)(state["obs"].numpy(), None if hidden is None else
                                     tuple(h.to(agent.device) for h in hidden), {})
             transitions = state["transitions"]
+            if state["buffer"] is not None:
+                buffer.load_state_dict(state["buffer"])
+            else:  # train.checkpoint_buffer=false: refill through a new warm-up
+                warmup = transitions + warmup
+                log.warning("the checkpoint holds no replay buffer (train.checkpoint_buffer=false): it refills "
+                            "through a new warm-up of random actions, so this run will not end with the numbers "
+                            "of an uninterrupted one")
         restore_rng_states(resumed["rng"])  # last: building everything above drew from the generators
-        log.info("resuming %s after epoch %d", run_dir, resumed["epoch"])
+        log.info("resuming %s after epoch %d (%s)", run_dir, resumed["epoch"], last_good.name)
 
     def base_payload(epoch: int) -> dict:
         """What every agent checkpoint holds: enough to rebuild, evaluate or predict with the agent."""
@@ -239,11 +302,15 @@ def train(cfg: TrainConfig, run_dir: str | Path, writer=None) -> dict:
         keep_last(ckpt_dir, r"agent_update_(\d+)\.pt", cfg.train.keep_checkpoints)
 
     for epoch in tqdm(range(first_epoch, cfg.train.epochs + 1), desc="epochs", unit="epoch"):
-        if buffer is not None:
-            rollout, transitions, rewards = sac_steps(cfg, env, agent, buffer, rollout, transitions,
-                                                       steps_per_epoch, warmup, writer, partial(snapshot, epoch))
-        else:
-            rewards = _reinforce_epoch(cfg, env, agent, splits["train"], writer)
+        try:
+            if buffer is not None:
+                rollout, transitions, rewards = sac_steps(cfg, env, agent, buffer, rollout, transitions,
+                                                           steps_per_epoch, warmup, writer, partial(snapshot, epoch))
+            else:
+                rewards = _reinforce_epoch(cfg, env, agent, splits["train"], writer)
+        except NonFiniteError as err:
+            where = last_good or "none yet (no epoch had finished)"
+            raise NonFiniteError(f"epoch {epoch}, {err}; stopping. The last good checkpoint is {where}") from None
         val, _ = score(agent, splits["val"], observer, cfg)
         record = {"epoch": epoch, "train_reward": rewards, "val": val, "updates": agent.updates}
         history.append(record)
@@ -258,14 +325,14 @@ def train(cfg: TrainConfig, run_dir: str | Path, writer=None) -> dict:
             payload["loop"] = {"env": env.snapshot(), "obs": torch.from_numpy(rollout.obs), "transitions": transitions,
                                "hidden": None if rollout.hidden is None else tuple(h.cpu() for h in rollout.hidden),
                                "buffer": buffer.state_dict() if cfg.train.checkpoint_buffer else None}
-        save_checkpoint(ckpt_dir / f"agent_epoch_{epoch:03d}.pt", payload)  # the resumable state, written last
+        last_good = save_checkpoint(ckpt_dir / f"agent_epoch_{epoch:03d}.pt", payload)  # resumable state, last
         keep_last(ckpt_dir, r"agent_epoch_(\d+)\.pt", cfg.train.keep_checkpoints)
         log.info("epoch %d: train reward %.3f, val %s %.3f", epoch, rewards, cfg.train.select_metric,
                  float("nan") if chosen is None else chosen)
-    if best is None:  # the selection metric was never defined: fall back to the last epoch
+    if best is None:  # the selection metric was never defined: the last epoch's agent (loaded or trained) is best
         best = history[-1]
-        save_checkpoint(ckpt_dir / "best.pt", payload)
-    agent.restore(load_checkpoint(ckpt_dir / "best.pt", map_location=device)["agent"])
+        save_checkpoint(ckpt_dir / "best.pt", {**base_payload(best["epoch"]), "metrics": best})
+    agent.restore(load_checkpoint(ckpt_dir / "best.pt", map_location=device, kind="agent")["agent"])
     test, played = score(agent, splits["test"], observer, cfg)
     _log(writer, "test", test, best["epoch"])
     summary = {"best_epoch": best["epoch"], "select_metric": cfg.train.select_metric, "val": best["val"],
@@ -290,7 +357,7 @@ def save_scores(path: Path, played: dict) -> None:
             out[i, : len(a)] = a
         return out
 
-    tmp = path.with_name(f".{path.stem}.partial.npz")
+    tmp = partial_path(path)
     np.savez(tmp, scores=pad(played["scores"], np.nan), lengths=lengths, labels=played["labels"],
              toas=played["toas"], fps=played["fps"], video_ids=np.array(played["video_ids"], dtype=str),
              fixations=pad(played["fixations"], np.nan, (2,)), gt_fixations=pad(played["gt_fixations"], np.nan, (2,)),
@@ -310,7 +377,7 @@ def sac_steps(cfg, env, agent, buffer, rollout, transitions, steps, warmup, writ
         explore = transitions < warmup
         rollout, info = collect_step(env, agent, buffer, rollout, random_actions=explore)
         transitions += env.batch_size
-        rewards.append(float(np.mean(info["reward_anticipation"]) + np.mean(info["reward_fixation"])))
+        rewards.append(float(np.mean(info["reward"])))  # the weighted reward the agent learns from
         if not explore and len(buffer) >= cfg.agent.batch_size:
             for _ in range(cfg.agent.updates_per_step):
                 logs = agent.update(buffer.sample(cfg.agent.batch_size))
@@ -326,21 +393,25 @@ def sac_steps(cfg, env, agent, buffer, rollout, transitions, steps, warmup, writ
 
 
 def _reinforce_epoch(cfg, env, agent, dataset, writer) -> float:
-    """One pass of complete episodes, ``env_batch`` clips at a time, one policy-gradient update each."""
+    """One pass of complete episodes, ``env_batch`` clips at a time, one policy-gradient update each. Clips of
+    different lengths play to their own ends: a slot whose clip has ended is masked out of the update."""
     order = torch.randperm(len(dataset)).numpy()  # seeded by seed_everything
     returns = []
+    keys = ("obs", "u", "reward", "label", "time", "toa", "gt_fixation", "gt_fixation_mask", "fixation_scale", "mask")
     for first in range(0, len(order) - cfg.train.env_batch + 1, cfg.train.env_batch):
         obs, info = env.reset(indices=order[first:first + cfg.train.env_batch])
         hidden = agent.initial_hidden(env.batch_size)
-        keys = ("obs", "u", "reward", "label", "time", "toa", "gt_fixation", "gt_fixation_mask")
         episode = {k: [] for k in keys}
-        for _ in range(env.episodes[0].length):
+        for _ in range(max(e.length for e in env.episodes)):
             action, u, hidden = agent.act(obs, hidden)
             next_obs, reward, _, _, step_info = env.step(action)
+            if not np.isfinite(reward).all():
+                raise NonFiniteError(f"non-finite reward {reward.tolist()} from clips {step_info['video_id']}")
             for key, value in (("obs", obs), ("u", u), ("reward", reward), ("label", step_info["label"]),
                                ("time", step_info["time"]), ("toa", step_info["toa_time"]),
                                ("gt_fixation", step_info["gt_fixation_action"]),
-                               ("gt_fixation_mask", step_info["gt_fixation_mask"])):
+                               ("gt_fixation_mask", step_info["gt_fixation_mask"]),
+                               ("fixation_scale", step_info["fixation_scale"]), ("mask", step_info["active"])):
                 episode[key].append(value)
             obs = next_obs
         logs = agent.update({k: np.stack(v) for k, v in episode.items()})
@@ -353,11 +424,10 @@ def _reinforce_epoch(cfg, env, agent, dataset, writer) -> float:
 
 
 def check_finite(logs: dict[str, float], update: int) -> None:
-    """Stop the run on a NaN or infinite loss; the checkpoints already written are the last good ones."""
+    """Raise :class:`NonFiniteError` on a NaN or infinite loss (the training loop adds the last good checkpoint)."""
     bad = {k: v for k, v in logs.items() if not math.isfinite(v)}
     if bad:
-        raise FloatingPointError(f"update {update}: non-finite {bad}; stopping. The last good checkpoint is the "
-                                 "newest agent_epoch_*.pt in the run's checkpoints/ folder")
+        raise NonFiniteError(f"update {update}: non-finite {bad}")
 
 
 def _log(writer, section: str, metrics: dict, step: int) -> None:

@@ -15,6 +15,10 @@ from ..agent import ReplayBuffer
 from ..env import BatchDashCamEnv
 
 
+class NonFiniteError(FloatingPointError):
+    """A loss or a reward is NaN or infinite: the run stops (the message says where its last good checkpoint is)."""
+
+
 @dataclass
 class Rollout:
     """Where each env slot stands: its current observation and the policy's recurrent state."""
@@ -41,6 +45,9 @@ def collect_step(env: BatchDashCamEnv, agent, buffer: ReplayBuffer, rollout: Rol
     if random_actions:
         action = (torch.rand(action.shape) * 2 - 1).numpy()  # seeded by seed_everything
     next_obs, reward, terminated, truncated, info = env.step(action)
+    if not np.isfinite(reward).all():
+        raise NonFiniteError(f"non-finite reward {reward.tolist()} from clips {info['video_id']} at steps "
+                             f"{info['step'].tolist()}")
     done = terminated | truncated
     final_obs = np.where(info["_final_obs"][:, None], info["final_obs"], next_obs)
     transition = {
@@ -48,10 +55,12 @@ def collect_step(env: BatchDashCamEnv, agent, buffer: ReplayBuffer, rollout: Rol
         "terminated": terminated, "truncated": truncated,
         "time": info["time"], "label": info["label"], "toa": info["toa_time"],
         "gt_fixation": info["gt_fixation_action"], "gt_fixation_mask": info["gt_fixation_mask"],
+        "fixation_scale": info["fixation_scale"],
     }
     if seen is not None:
         transition["hidden_h"], transition["hidden_c"] = seen
     buffer.add(transition)
+    info["reward"] = reward  # the weighted reward, as stored for learning
     if new_hidden is not None and done.any():  # new clips start from a zero recurrent state
         keep = torch.as_tensor(~done, device=new_hidden[0].device, dtype=new_hidden[0].dtype)[:, None]
         new_hidden = (new_hidden[0] * keep, new_hidden[1] * keep)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -21,13 +22,13 @@ from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from ..data import open_dataset
-from ..data.synthetic.generator import generate_dataset
-from ..data.synthetic.pipeline import load_preset
+from ..data.synthetic.pipeline import ensure_synthetic
 from ..data.video import atomic_write_text
 from ..evaluation.saliency import fixation_map_from_points, saliency_scores
-from ..seeding import seed_everything
+from ..seeding import restore_rng_states, rng_states, seed_everything
 from ..vision.saliency import build_saliency_model, kld_cc_loss, load_saliency_checkpoint, mlnet_loss
-from .checkpoints import code_version, keep_last, save_checkpoint
+from .checkpoints import CheckpointError, code_version, keep_last, load_checkpoint, save_checkpoint
+from .preflight import check_saliency
 
 log = logging.getLogger("drive.training.saliency")
 
@@ -54,7 +55,8 @@ class DataConfig:
     data_aug: bool = False
     """dada_small only: keep repeated list rows as temporal crops (training split only)."""
     synthetic_preset: str | None = "small"
-    """If ``root`` does not exist, generate this synthetic preset into its parent folder first (None: never)."""
+    """If ``root`` does not exist, generate this synthetic preset into its parent folder first (None: never). The
+    parent must be absent, empty or hold this preset's generated dataset; anything else is an error."""
 
 
 @dataclass
@@ -102,12 +104,9 @@ def resolve_device(name: str) -> torch.device:
 
 
 def ensure_data(cfg: DataConfig) -> None:
-    """Generate the synthetic dataset the config points at when it is missing (and a preset is named)."""
-    root = Path(cfg.root)
-    if root.exists() or cfg.synthetic_preset is None:
-        return
-    log.info("%s is missing: generating the %r synthetic preset", root, cfg.synthetic_preset)
-    generate_dataset(load_preset(cfg.synthetic_preset), root.parent, workers=2)
+    """Generate the synthetic dataset the config points at when it is missing (and a preset is named); never
+    into a folder that holds anything else (see :func:`drive.data.synthetic.pipeline.ensure_synthetic`)."""
+    ensure_synthetic(cfg.root, cfg.synthetic_preset)
 
 
 def open_split(cfg: DataConfig, split: str, train: bool = False):
@@ -188,7 +187,7 @@ def _out_size(model, clip) -> tuple[int, int]:
     return clip.size[0] // stride, clip.size[1] // stride
 
 
-def _payload(cfg, model, optimizer, epoch, metrics) -> dict:
+def _payload(cfg, model, optimizer, epoch, metrics, history, step) -> dict:
     return {
         "kind": "saliency",
         "model_name": getattr(model, "name", cfg.saliency.name),
@@ -197,17 +196,41 @@ def _payload(cfg, model, optimizer, epoch, metrics) -> dict:
         "optimizer": optimizer.state_dict(),
         "epoch": epoch,
         "metrics": metrics,
+        "history": history,
+        "step": step,
+        "rng": rng_states(),
         "config": json.loads(json.dumps(asdict(cfg))),
         "code_version": code_version(),
     }
 
 
-def train_saliency(cfg: SaliencyTrainConfig, run_dir: str | Path, writer=None) -> dict:
-    """Train, validate every epoch, checkpoint; return (and write ``metrics.json``) the history and the best."""
+def latest_saliency_checkpoint(run_dir: str | Path) -> tuple[Path, dict] | None:
+    """The newest intact ``saliency_epoch_NNN.pt`` of a pretraining run and its payload (None if there is none);
+    a newer unreadable one is skipped with a warning naming it."""
+    folder = Path(run_dir) / "checkpoints"
+    numbered = sorted((int(m.group(1)), p) for p in folder.glob("saliency_epoch_*.pt")
+                      if (m := re.fullmatch(r"saliency_epoch_(\d+)\.pt", p.name)))
+    for _, path in reversed(numbered):
+        try:
+            payload = load_checkpoint(path, kind="saliency")
+        except CheckpointError as err:
+            log.warning("skipping %s; falling back to the previous epoch checkpoint", err)
+            continue
+        if "rng" in payload and "history" in payload:
+            return path, payload
+    return None
+
+
+def train_saliency(cfg: SaliencyTrainConfig, run_dir: str | Path, writer=None, resume: bool = False) -> dict:
+    """Train, validate every epoch, checkpoint; return (and write ``metrics.json``) the history and the best.
+
+    With ``resume`` a run folder that already holds epoch checkpoints continues after the newest intact one (a
+    pretraining killed at any point), with the model, optimizer, history and RNG states it had.
+    """
     run_dir = Path(run_dir)
     seed_everything(cfg.seed, cfg.deterministic)
+    check_saliency(cfg, prepare=ensure_data)
     device = resolve_device(cfg.device)
-    ensure_data(cfg.data)
     train_set = open_split(cfg.data, cfg.data.train_split, train=True)
     val_set = open_split(cfg.data, cfg.data.val_split)
     model = build_model(cfg.saliency).to(device)
@@ -217,9 +240,18 @@ def train_saliency(cfg: SaliencyTrainConfig, run_dir: str | Path, writer=None) -
         writer.add_text("config", f"```\n{json.dumps(asdict(cfg), indent=2)}\n```")
         writer.add_scalar("model/parameters", sum(p.numel() for p in model.parameters()))
         writer.add_scalar("model/trainable_parameters", sum(p.numel() for p in trainable))
-    history, best, step = [], None, 0
+    history, best, step, first_epoch = [], None, 0, 1
     ckpt_dir = run_dir / "checkpoints"
-    for epoch in tqdm(range(1, cfg.epochs + 1), desc="epochs", unit="epoch"):
+    found = latest_saliency_checkpoint(run_dir) if resume else None
+    if found is not None:
+        path, saved = found
+        model.load_state_dict(saved["state_dict"])
+        optimizer.load_state_dict(saved["optimizer"])
+        history, step, first_epoch = saved["history"], saved["step"], saved["epoch"] + 1
+        best = max(history, key=lambda r: r["val"]["cc"])  # the first of equals, as the loop keeps it
+        restore_rng_states(saved["rng"])
+        log.info("saliency pretraining: resuming %s after epoch %d", run_dir, saved["epoch"])
+    for epoch in tqdm(range(first_epoch, cfg.epochs + 1), desc="epochs", unit="epoch"):
         model.train()
         epoch_losses = []
         clips = _loader(train_set, cfg.max_train_clips, cfg.num_workers, True, cfg.seed + epoch)
@@ -243,17 +275,18 @@ def train_saliency(cfg: SaliencyTrainConfig, run_dir: str | Path, writer=None) -
         val = evaluate(cfg, model, val_set, device, cfg.max_val_clips)
         record = {"epoch": epoch, "train_loss": float(np.mean(epoch_losses)), "val": val}
         history.append(record)
+        improved = best is None or val["cc"] > best["val"]["cc"]
+        best = record if improved else best
         if writer is not None:
             writer.add_scalar("loss/val", val["loss"], epoch)
             for key in ("sim", "cc", "kld", "nss", "auc_judd"):
                 if val.get(key) is not None:
                     writer.add_scalar(f"val/{key}", val[key], epoch)
-        payload = _payload(cfg, model, optimizer, epoch, record)
+        payload = _payload(cfg, model, optimizer, epoch, record, history, step)
+        if improved:  # best.pt first: a kill between the two writes then loses nothing a resume needs
+            save_checkpoint(ckpt_dir / "best.pt", payload)
         save_checkpoint(ckpt_dir / f"saliency_epoch_{epoch:03d}.pt", payload)
         keep_last(ckpt_dir, r"saliency_epoch_(\d+)\.pt", cfg.keep_checkpoints)
-        if best is None or val["cc"] > best["val"]["cc"]:
-            best = record
-            save_checkpoint(ckpt_dir / "best.pt", payload)
         log.info("epoch %d: train loss %.4f, val loss %.4f, CC %.3f, SIM %.3f, KLD %.3f", epoch,
                  record["train_loss"], val["loss"], val["cc"], val["sim"], val["kld"])
     summary = {"best_epoch": best["epoch"], "best": best, "history": history,

@@ -10,3 +10,14 @@ def tiny_root(tmp_path_factory):
     out = tmp_path_factory.mktemp("tiny")
     generate_dataset(load_preset("tiny", formats=["dada_small"]), out)
     return out / "dada_small"
+
+
+@pytest.fixture(scope="session")
+def tiny_saliency(tiny_root, tmp_path_factory):
+    """A light saliency network pretrained for one epoch on two clips of ``tiny_root``: runs that set
+    ``saliency.checkpoint`` to it skip pretraining (seconds instead of a minute per run)."""
+    from drive.training.saliency import DataConfig, SaliencyTrainConfig, train_saliency
+
+    cfg = SaliencyTrainConfig(data=DataConfig(root=str(tiny_root), frame_interval=3, synthetic_preset=None,
+                                              test_split=None), epochs=1, max_train_clips=2, max_val_clips=1)
+    return train_saliency(cfg, tmp_path_factory.mktemp("saliency"))["best_checkpoint"]

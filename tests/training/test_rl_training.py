@@ -87,7 +87,7 @@ def test_a_non_finite_loss_stops_with_a_clear_message():
     from drive.training.rl import check_finite
 
     check_finite({"loss/critic": 1.0}, 3)
-    with pytest.raises(FloatingPointError, match="update 7: non-finite .*loss/critic.*last good checkpoint"):
+    with pytest.raises(FloatingPointError, match="update 7: non-finite .*loss/critic"):  # the loop adds the file
         check_finite({"loss/critic": float("nan"), "loss/actor": 0.5}, 7)
 
 

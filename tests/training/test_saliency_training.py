@@ -56,7 +56,7 @@ def test_mlnet_loss_option_trains_too(tiny_root, tmp_path):
     cfg = config(tiny_root, epochs=1, loss="mlnet", max_train_clips=2, max_val_clips=1)
     summary = train_saliency(cfg, tmp_path)
     assert np.isfinite(summary["history"][0]["train_loss"])
-    with pytest.raises(ValueError, match="loss must be"):
+    with pytest.raises(ValueError, match="loss='mse' is unknown; choose one of kld_cc, mlnet"):
         train_saliency(config(tiny_root, epochs=1, loss="mse", max_train_clips=1), tmp_path / "bad")
 
 
@@ -69,11 +69,11 @@ def test_frames_not_multiple_of_8_give_a_clear_error(tiny_root, tmp_path):
 
 def test_keep_last_and_atomic_save(tmp_path):
     for epoch in range(1, 6):
-        save_checkpoint(tmp_path / f"saliency_epoch_{epoch:03d}.pt", {"epoch": epoch})
+        save_checkpoint(tmp_path / f"saliency_epoch_{epoch:03d}.pt", {"kind": "saliency", "epoch": epoch})
     removed = keep_last(tmp_path, r"saliency_epoch_(\d+)\.pt", 2)
     assert [p.name for p in removed] == ["saliency_epoch_001.pt", "saliency_epoch_002.pt", "saliency_epoch_003.pt"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["saliency_epoch_004.pt", "saliency_epoch_005.pt"]
-    assert load_checkpoint(tmp_path / "saliency_epoch_005.pt") == {"epoch": 5}
+    assert load_checkpoint(tmp_path / "saliency_epoch_005.pt") == {"kind": "saliency", "epoch": 5}
 
 
 def test_hydra_config_composes_and_rejects_typos():

@@ -1,0 +1,224 @@
+"""Preflight: everything a training run will need, checked in seconds before any compute, every problem at once.
+
+A run that would fail after an hour of saliency pretraining (a mistyped protocol, a selection metric the
+protocol does not report, a validation split with one class, clips of two sizes in one batch) fails here
+instead, with one line per problem naming the key or file.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..agent.config import VARIANTS
+from ..data.registry import FORMATS
+from ..data.transforms import TRANSFORMS
+from ..data.validate import check_splits
+from ..env.config import EnvConfig
+from ..vision.attention import FUSIONS
+from ..vision.saliency import SALIENCY_MODELS
+
+SALIENCY_LOSSES = ("kld_cc", "mlnet")
+PRIOR_DIVISORS = ("cells", "reference")
+NEGATIVE_REWARDS = ("constant", "reference")
+MAPS = ("salmap", "focus")
+
+
+class PreflightError(ValueError):
+    """The run's config or data has problems; ``problems`` lists them, one line each."""
+
+    def __init__(self, problems: list[str]):
+        self.problems = list(problems)
+        lines = "\n".join(f"  - {p}" for p in self.problems)
+        super().__init__(f"{len(self.problems)} problem(s) found before any work started:\n{lines}")
+
+
+def _choice(problems: list[str], key: str, value, choices) -> None:
+    if value not in choices:
+        problems.append(f"{key}={value!r} is unknown; choose one of {', '.join(map(str, choices))}")
+
+
+def _at_least(problems: list[str], key: str, value, low: int = 1) -> None:
+    if value is not None and value < low:
+        problems.append(f"{key}={value} must be >= {low}")
+
+
+@cache
+def metric_names(protocol: str) -> frozenset[str]:
+    """The metric keys ``protocol`` reports (from a two-clip dump: the keys do not depend on the data)."""
+    from ..evaluation.protocols import evaluate
+
+    scores = [np.array([0.1, 0.9, 0.8]), np.array([0.2, 0.3, 0.1])]
+    return frozenset(evaluate(scores, np.array([1, 0]), np.array([2, -1]), np.array([1.0, 1.0]),
+                              protocol=protocol))
+
+
+def device_problems(name: str) -> list[str]:
+    if name == "auto":
+        return []
+    try:
+        device = torch.device(name)
+    except RuntimeError as err:
+        return [f"device={name!r} is not a device name ({err}); use auto, cpu or cuda[:N]"]
+    if device.type == "cuda" and not torch.cuda.is_available():
+        return [f"device={name!r}, but this machine has no CUDA device; use device=cpu or device=auto"]
+    if device.type == "cuda" and device.index is not None and device.index >= torch.cuda.device_count():
+        return [f"device={name!r}, but this machine has {torch.cuda.device_count()} CUDA device(s)"]
+    return []
+
+
+def data_problems(data, roles: dict[str, str | None], need_both_classes: tuple[str, ...] = ()) -> list[str]:
+    """The ``data`` config group's values and the splits the run reads (``roles``: role -> split name); the
+    roles in ``need_both_classes`` must hold positives and negatives (AUC and AP need both)."""
+    problems: list[str] = []
+    _choice(problems, "data.format", data.format, sorted(FORMATS))
+    _choice(problems, "data.transform", data.transform, TRANSFORMS)
+    _choice(problems, "data.maps", data.maps, MAPS)
+    _at_least(problems, "data.frame_interval", data.frame_interval)
+    if data.transform in ("resize", "letterbox"):
+        if data.size is None or len(data.size) != 2 or min(data.size) <= 0:
+            problems.append(f"data.transform={data.transform} needs data.size=[H,W], got {data.size}")
+        elif data.size[0] % 8 or data.size[1] % 8:
+            problems.append(f"data.size={list(data.size)}: the saliency networks need H and W multiples of 8")
+    if problems:  # the reader cannot be configured: checking the splits would only repeat these
+        return problems
+    splits = {role: name for role, name in roles.items() if name}
+    options = {"transform": data.transform, "size": data.size}
+    if data.format == "dada_small":
+        options["saliency"] = data.maps
+    problems += check_splits(data.root, data.format, splits, frame_interval=data.frame_interval,
+                             need_both_classes=tuple(r for r in need_both_classes if r in splits), **options)
+    return problems
+
+
+def saliency_model_problems(saliency, needs_maps: bool = True) -> list[str]:
+    problems: list[str] = []
+    if saliency.checkpoint:
+        path = Path(saliency.checkpoint)
+        if not path.is_file():
+            problems.append(f"saliency.checkpoint={path}: no such file")
+        else:
+            problems += _checkpoint_kind(path, "saliency", "saliency.checkpoint")
+        return problems
+    _choice(problems, "saliency.name", saliency.name, sorted(SALIENCY_MODELS))
+    if saliency.vgg16_weights and not Path(saliency.vgg16_weights).is_file():
+        problems.append(f"saliency.vgg16_weights={saliency.vgg16_weights}: no such file")
+    if saliency.vgg16_weights and saliency.name != "mlnet":
+        problems.append(f"saliency.vgg16_weights is set but saliency.name={saliency.name!r}: only mlnet uses it")
+    return problems
+
+
+def _checkpoint_kind(path: Path, kind: str, key: str) -> list[str]:
+    from .checkpoints import CheckpointError, load_checkpoint
+
+    try:
+        payload = load_checkpoint(path)
+    except CheckpointError as err:
+        return [f"{key}: {err}"]
+    if payload.get("kind") != kind:
+        return [f"{key}={path} is {payload.get('kind', 'an unknown kind of')!s} checkpoint, not a {kind} checkpoint"]
+    return []
+
+
+def env_problems(env: EnvConfig) -> list[str]:
+    problems: list[str] = []
+    _choice(problems, "env.fusion", env.fusion, FUSIONS)
+    _choice(problems, "env.negative_reward", env.negative_reward, NEGATIVE_REWARDS)
+    if not 0 <= env.rho <= 1:
+        problems.append(f"env.rho={env.rho} must lie in [0, 1]")
+    if env.foveation_levels < 1:
+        problems.append(f"env.foveation_levels={env.foveation_levels} must be >= 1")
+    if env.cache_memory_mb < 0:
+        problems.append(f"env.cache_memory_mb={env.cache_memory_mb} must be >= 0")
+    return problems
+
+
+def _with_data(problems: list[str], data, prepare, roles: dict, need_both_classes: tuple[str, ...] = ()) -> None:
+    """Add the data's problems; ``prepare(data)`` (generating a missing synthetic dataset) runs only when the
+    config itself is sound, so a typo never costs a generation first."""
+    if prepare is not None:
+        if problems and not Path(data.root).exists():
+            return
+        if not problems:
+            prepare(data)
+    problems += data_problems(data, roles, need_both_classes)
+
+
+def check_train(cfg, prepare=None) -> None:
+    """Raise :class:`PreflightError` listing every problem of a ``drive-train`` config and its data.
+    ``prepare(cfg.data)`` may create the data (see :func:`_with_data`)."""
+    problems = device_problems(cfg.device)
+    problems += env_problems(cfg.env)
+    _choice(problems, "agent.variant", cfg.agent.variant, VARIANTS)
+    loop = cfg.train
+    from ..evaluation.protocols import PROTOCOLS
+
+    _choice(problems, "train.protocol", loop.protocol, sorted(PROTOCOLS))
+    if loop.protocol in PROTOCOLS and loop.select_metric not in metric_names(loop.protocol):
+        problems.append(f"train.select_metric={loop.select_metric!r} is not a metric of the {loop.protocol!r} "
+                        f"protocol; it reports {', '.join(sorted(metric_names(loop.protocol)))}")
+    for key in ("epochs", "env_batch", "eval_batch", "keep_checkpoints"):
+        _at_least(problems, f"train.{key}", getattr(loop, key))
+    for key in ("max_train_clips", "max_val_clips", "max_test_clips"):
+        _at_least(problems, f"train.{key}", getattr(loop, key))
+    _at_least(problems, "train.start_steps", loop.start_steps, 0)
+    _at_least(problems, "train.checkpoint_every_updates", loop.checkpoint_every_updates, 0)
+    problems += saliency_model_problems(cfg.saliency)
+    if not cfg.saliency.checkpoint:
+        _choice(problems, "pretrain.loss", cfg.pretrain.loss, SALIENCY_LOSSES)
+        _at_least(problems, "pretrain.epochs", cfg.pretrain.epochs)
+    data = cfg.data
+    _with_data(problems, data, prepare, {"train": data.train_split, "validation": data.val_split,
+                                         "test": data.test_split}, need_both_classes=("validation", "test"))
+    if cfg.agent.variant == "reinforce" and not problems:
+        problems += _reinforce_problems(cfg)
+    if problems:
+        raise PreflightError(problems)
+
+
+def _reinforce_problems(cfg) -> list[str]:
+    from .saliency import open_split
+
+    clips = len(open_split(cfg.data, cfg.data.train_split, train=True))
+    if cfg.train.max_train_clips is not None:
+        clips = min(clips, cfg.train.max_train_clips)
+    if clips < cfg.train.env_batch:
+        return [f"agent.variant=reinforce updates once per {cfg.train.env_batch} whole episodes "
+                f"(train.env_batch), but the training split has {clips} clip(s): lower train.env_batch"]
+    return []
+
+
+def check_saliency(cfg, prepare=None) -> None:
+    """Raise :class:`PreflightError` listing every problem of a ``drive-train-saliency`` config and its data."""
+    problems = device_problems(cfg.device)
+    _choice(problems, "loss", cfg.loss, SALIENCY_LOSSES)
+    _choice(problems, "prior_divisor", cfg.prior_divisor, PRIOR_DIVISORS)
+    for key in ("epochs", "batch_frames", "keep_checkpoints"):
+        _at_least(problems, key, getattr(cfg, key))
+    _at_least(problems, "num_workers", cfg.num_workers, 0)
+    problems += saliency_model_problems(cfg.saliency)
+    data = cfg.data
+    _with_data(problems, data, prepare, {"train": data.train_split, "validation": data.val_split,
+                                         "test": data.test_split})
+    if problems:
+        raise PreflightError(problems)
+
+
+def risk_problems(data, split: str) -> list[str]:
+    """What keeps the ``oracle`` baseline from scoring ``split``: clips without their ``risk/`` file (only the
+    synthetic generator writes them), checked from the list alone, before any clip is played."""
+    from .saliency import open_split
+
+    try:
+        dataset = open_split(data, split)
+    except (ValueError, OSError) as err:
+        return [str(err)]
+    paths = [getattr(dataset, "risk_path", lambda r: None)(r) for r in getattr(dataset, "records", [])]
+    missing = [r.video_id for r, p in zip(dataset.records, paths, strict=True) if p is None or not p.is_file()]
+    if missing:
+        return [f"{data.root} [{split}]: the oracle baseline needs each clip's risk/ file (synthetic data only); "
+                f"{len(missing)} of {len(paths)} clips have none, e.g. {', '.join(missing[:3])}"]
+    return []
