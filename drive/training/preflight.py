@@ -52,8 +52,8 @@ def metric_names(protocol: str) -> frozenset[str]:
     from ..evaluation.protocols import evaluate
 
     scores = [np.array([0.1, 0.9, 0.8]), np.array([0.2, 0.3, 0.1])]
-    return frozenset(evaluate(scores, np.array([1, 0]), np.array([2, -1]), np.array([1.0, 1.0]),
-                              protocol=protocol))
+    metrics = evaluate(scores, np.array([1, 0]), np.array([2, -1]), np.array([1.0, 1.0]), protocol=protocol)
+    return frozenset(k for k, v in metrics.items() if isinstance(v, float))  # not the counts or the name
 
 
 def device_problems(name: str) -> list[str]:
@@ -70,9 +70,8 @@ def device_problems(name: str) -> list[str]:
     return []
 
 
-def data_problems(data, roles: dict[str, str | None], need_both_classes: tuple[str, ...] = ()) -> list[str]:
-    """The ``data`` config group's values and the splits the run reads (``roles``: role -> split name); the
-    roles in ``need_both_classes`` must hold positives and negatives (AUC and AP need both)."""
+def data_config_problems(data) -> list[str]:
+    """The ``data`` config group's own values (no file is read)."""
     problems: list[str] = []
     _choice(problems, "data.format", data.format, sorted(FORMATS))
     _choice(problems, "data.transform", data.transform, TRANSFORMS)
@@ -83,6 +82,13 @@ def data_problems(data, roles: dict[str, str | None], need_both_classes: tuple[s
             problems.append(f"data.transform={data.transform} needs data.size=[H,W], got {data.size}")
         elif data.size[0] % 8 or data.size[1] % 8:
             problems.append(f"data.size={list(data.size)}: the saliency networks need H and W multiples of 8")
+    return problems
+
+
+def data_problems(data, roles: dict[str, str | None], need_both_classes: tuple[str, ...] = ()) -> list[str]:
+    """The splits the run reads (``roles``: role -> split name), once the ``data`` group's values are sound; the
+    roles in ``need_both_classes`` must hold positives and negatives (AUC and AP need both)."""
+    problems = data_config_problems(data)
     if problems:  # the reader cannot be configured: checking the splits would only repeat these
         return problems
     splits = {role: name for role, name in roles.items() if name}
@@ -141,8 +147,9 @@ def _with_data(problems: list[str], data, prepare, roles: dict, need_both_classe
     config itself is sound, so a typo never costs a generation first."""
     if prepare is not None:
         if problems and not Path(data.root).exists():
+            problems += data_config_problems(data)
             return
-        if not problems:
+        if not problems and not data_config_problems(data):
             prepare(data)
     problems += data_problems(data, roles, need_both_classes)
 
