@@ -12,15 +12,21 @@ from omegaconf import OmegaConf
 CONFIGS = str(Path(__file__).resolve().parents[2] / "configs")
 
 
+def _resuming(resume) -> bool:
+    # Only an existing folder is a run to log into: a file or a mistyped path is reported by drive-train itself,
+    # and Hydra must not create a folder there first.
+    return resume not in (None, "") and Path(str(resume)).is_dir()
+
+
 def _resume_or(resume, fresh: str) -> str:
     """``hydra.run.dir`` of drive-train: a resumed run logs into its own folder, a new one into ``fresh``."""
-    return fresh if resume in (None, "") else str(resume)
+    return str(resume) if _resuming(resume) else fresh
 
 
 def _hydra_subdir(resume, stamp: str) -> str:
     """Where Hydra records the config and overrides: ``.hydra`` for a new run; a resumed run keeps the original
     record (sweep aggregation groups runs by it) and adds its own beside it."""
-    return ".hydra" if resume in (None, "") else f".hydra/resume_{stamp}"
+    return f".hydra/resume_{stamp}" if _resuming(resume) else ".hydra"
 
 
 OmegaConf.register_new_resolver("drive.resume_or", _resume_or, replace=True)

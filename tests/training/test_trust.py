@@ -200,16 +200,22 @@ def test_resume_before_the_first_epoch_reads_the_run_config(tiny_root, tiny_sali
     assert resume_config(tmp_path).data.root == str(tiny_root)
 
 
-def test_resume_logs_into_the_run_folder():
+def test_resume_logs_into_the_run_folder(tmp_path):
     from hydra import compose, initialize_config_dir
 
     from drive.cli.train import CONFIGS
 
+    (tmp_path / "old").mkdir()
+    (tmp_path / "best.pt").write_bytes(b"")
     with initialize_config_dir(config_dir=CONFIGS, version_base="1.3"):
-        cfg = compose("train", overrides=["resume=outputs/train/old"], return_hydra_config=True)
+        cfg = compose("train", overrides=[f"resume={tmp_path / 'old'}"], return_hydra_config=True)
         fresh = compose("train", return_hydra_config=True)
-    assert cfg.hydra.run.dir == "outputs/train/old" and cfg.hydra.output_subdir.startswith(".hydra/resume_")
+        wrong = [compose("train", overrides=[f"resume={path}"], return_hydra_config=True)
+                 for path in (tmp_path / "best.pt", tmp_path / "typo")]
+    assert cfg.hydra.run.dir == str(tmp_path / "old") and cfg.hydra.output_subdir.startswith(".hydra/resume_")
     assert fresh.hydra.run.dir.startswith("outputs/train/20") and fresh.hydra.output_subdir == ".hydra"
+    # a file or a mistyped path: Hydra creates nothing there; drive-train then says what is wrong
+    assert all(w.hydra.run.dir.startswith("outputs/train/20") for w in wrong)
 
 
 # -- stopping on non-finite numbers -----------------------------------------------------------------------
