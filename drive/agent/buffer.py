@@ -292,6 +292,9 @@ class ReplayBuffer:
         if not (0 <= size <= self.capacity and 0 <= position < self.capacity):
             raise ValueError(f"replay buffer state has size={size}, position={position} for capacity {self.capacity}")
         data = state["data"]
+        if isinstance(data, Mapping) and "fixation_scale" not in data and "fixation_scale" in self.layout:
+            # saved before the field existed: its transitions were scored in the picture's units, i.e. scale 1
+            data = {**data, "fixation_scale": torch.ones(size, 2)}
         if not isinstance(data, Mapping) or set(data) != set(self.layout):
             got = sorted(data) if isinstance(data, Mapping) else type(data).__name__
             raise ValueError(f"replay buffer state holds fields {got}, expected {sorted(self.layout)}")

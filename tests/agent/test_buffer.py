@@ -382,3 +382,14 @@ def test_cuda_buffer_samples_cuda_tensors():
     restored = ReplayBuffer(8, OBS_DIM, ACTION_DIM, hidden_dim=HIDDEN_DIM, device="cuda")
     restored.load_state_dict(buf.state_dict())
     assert torch.equal(buf.sample(4)["obs"], restored.sample(4)["obs"])
+
+
+def test_a_state_saved_before_fixation_scale_existed_loads_with_scale_one():
+    buf = ReplayBuffer(10, 4, 3)
+    buf.add({"obs": np.ones((2, 4)), "action": np.zeros((2, 3)), "reward": np.ones(2), "next_obs": np.ones((2, 4)),
+             "terminated": np.zeros(2, bool), "truncated": np.zeros(2, bool)})
+    state = buf.state_dict()
+    del state["data"]["fixation_scale"]
+    other = ReplayBuffer(10, 4, 3)
+    other.load_state_dict(state)
+    assert len(other) == 2 and torch.equal(other.sample(4)["fixation_scale"], torch.ones(4, 2))
