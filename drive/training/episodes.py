@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import numpy as np
 
 from ..data import Clip
 from ..env import BatchDashCamEnv, EnvConfig
+from ..fileio import partial_path
 from ..vision.attention import AttentionObserver
 
 # A policy maps (obs (B, D), recurrent state) to (actions (B, 3) in [-1, 1], new recurrent state).
@@ -63,3 +65,25 @@ def _play(policy, initial_hidden, env: BatchDashCamEnv, indices: list[int], out:
         out["fps"].append(episode.clip.fps)
         out["video_ids"].append(episode.clip.video_id)
         out["risk"].append(episode.clip.risk)  # synthetic ground-truth time to collision, or None
+
+
+def save_scores(path: Path, played: dict) -> None:
+    """A score dump: ``scores`` (N, T_max) padded with NaN, ``lengths`` (N,), ``labels``, ``toas`` (steps),
+    ``fps``, ``video_ids``, fixations (N, T_max, 2) with their ground truth and mask, and ``risk`` (N, T_max)
+    seconds to collision when every clip has it (synthetic data). No pickled objects."""
+    lengths = np.array([len(s) for s in played["scores"]])
+    width = int(lengths.max())
+
+    def pad(arrays, fill, tail=()):
+        out = np.full((len(arrays), width, *tail), fill, dtype=np.float32 if fill is not False else bool)
+        for i, a in enumerate(arrays):
+            out[i, : len(a)] = a
+        return out
+
+    tmp = partial_path(path)
+    np.savez(tmp, scores=pad(played["scores"], np.nan), lengths=lengths, labels=played["labels"],
+             toas=played["toas"], fps=played["fps"], video_ids=np.array(played["video_ids"], dtype=str),
+             fixations=pad(played["fixations"], np.nan, (2,)), gt_fixations=pad(played["gt_fixations"], np.nan, (2,)),
+             gt_fixation_mask=pad(played["gt_fixation_mask"], False),
+             **({"risk": pad(played["risk"], np.inf)} if all(r is not None for r in played["risk"]) else {}))
+    tmp.replace(path)

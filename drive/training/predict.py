@@ -292,8 +292,7 @@ def predict(video: str | Path, checkpoint: str | Path, out_dir: str | Path, over
 
 def score_split(checkpoint: str | Path, split: str, out: str | Path, device: str = "cpu") -> Path:
     """Play the agent of ``checkpoint`` deterministically over a split of its training data; write a score dump."""
-    from .episodes import play_dataset
-    from .rl import save_scores
+    from .episodes import play_dataset, save_scores
     from .saliency import DataConfig, open_split
 
     payload, env_cfg, observer, agent = load_run(checkpoint, device)

@@ -21,12 +21,12 @@ import torch
 from tqdm import tqdm
 
 from ..agent import AgentConfig, ReplayBuffer, build_agent
-from ..data.video import atomic_write_text, partial_path
+from ..data.video import atomic_write_text
 from ..env import BatchDashCamEnv, EnvConfig, make_observer
 from ..evaluation.protocols import evaluate
 from ..seeding import restore_rng_states, rng_states, seed_everything
 from .checkpoints import CheckpointError, code_version, keep_last, load_checkpoint, machine_info, save_checkpoint
-from .episodes import play_dataset
+from .episodes import play_dataset, save_scores
 from .preflight import PreflightError, check_train
 from .rollout import NonFiniteError, collect_step, start
 from .saliency import (
@@ -342,28 +342,6 @@ def train(cfg: TrainConfig, run_dir: str | Path, writer=None) -> dict:
     atomic_write_text(run_dir / "results.md", results_table(summary))
     save_scores(run_dir / "test_scores.npz", played)
     return summary
-
-
-def save_scores(path: Path, played: dict) -> None:
-    """A score dump: ``scores`` (N, T_max) padded with NaN, ``lengths`` (N,), ``labels``, ``toas`` (steps),
-    ``fps``, ``video_ids``, fixations (N, T_max, 2) with their ground truth and mask, and ``risk`` (N, T_max)
-    seconds to collision when every clip has it (synthetic data). No pickled objects."""
-    lengths = np.array([len(s) for s in played["scores"]])
-    width = int(lengths.max())
-
-    def pad(arrays, fill, tail=()):
-        out = np.full((len(arrays), width, *tail), fill, dtype=np.float32 if fill is not False else bool)
-        for i, a in enumerate(arrays):
-            out[i, : len(a)] = a
-        return out
-
-    tmp = partial_path(path)
-    np.savez(tmp, scores=pad(played["scores"], np.nan), lengths=lengths, labels=played["labels"],
-             toas=played["toas"], fps=played["fps"], video_ids=np.array(played["video_ids"], dtype=str),
-             fixations=pad(played["fixations"], np.nan, (2,)), gt_fixations=pad(played["gt_fixations"], np.nan, (2,)),
-             gt_fixation_mask=pad(played["gt_fixation_mask"], False),
-             **({"risk": pad(played["risk"], np.inf)} if all(r is not None for r in played["risk"]) else {}))
-    tmp.replace(path)
 
 
 def sac_steps(cfg, env, agent, buffer, rollout, transitions, steps, warmup, writer=None, snapshot=None,

@@ -8,7 +8,7 @@ import pytest
 from drive.cli.evaluate import main as eval_main
 from drive.evaluation.protocols import evaluate
 from drive.evaluation.report import baseline_scores, load_dump
-from drive.training.rl import save_scores
+from drive.training.episodes import save_scores
 
 
 def played():

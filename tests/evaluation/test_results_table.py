@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from drive.evaluation.sweeps import configuration, interval, runs_by_configuration
-from drive.training.rl import save_scores
+from drive.training.episodes import save_scores
 
 SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "make_results_table.py"
 
