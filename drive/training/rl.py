@@ -1,6 +1,10 @@
 """``drive-train``: saliency model -> RL training over the training clips -> validation every epoch -> the best
 checkpoint chosen on validation (never test) -> one test evaluation -> a results summary (JSON and markdown).
 
+:class:`RLWorkspace` supplies what RL training does to the run skeleton every learner shares
+(:class:`drive.training.workspace.Workspace`): how it builds the env and the agent, collects and updates for an
+epoch, scores a split and what its checkpoints hold.
+
 TensorBoard keys: ``loss/*`` and ``train/alpha`` from the agent's updates, ``train/reward`` (mean per step of
 collected transitions), ``val/<metric>`` per epoch, ``test/<metric>`` once.
 """
@@ -10,8 +14,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import re
-import time
 from dataclasses import asdict, dataclass, field
 from functools import partial
 from pathlib import Path
@@ -21,11 +23,9 @@ import torch
 from tqdm import tqdm
 
 from ..agent import AgentConfig, ReplayBuffer, build_agent
-from ..data.video import atomic_write_text
 from ..env import BatchDashCamEnv, EnvConfig, make_observer
 from ..evaluation.protocols import evaluate
-from ..seeding import restore_rng_states, rng_states, seed_everything
-from .checkpoints import CheckpointError, code_version, keep_last, load_checkpoint, machine_info, save_checkpoint
+from .checkpoints import CheckpointError, keep_last, load_checkpoint, save_checkpoint
 from .episodes import play_dataset, save_scores
 from .preflight import PreflightError, check_train
 from .rollout import NonFiniteError, collect_step, start
@@ -39,10 +39,11 @@ from .saliency import (
     train_saliency,
 )
 from .saliency import build_model as build_saliency
+from .workspace import RUN_CONFIG, Workspace, epoch_checkpoints, latest_epoch_checkpoint
 
 log = logging.getLogger("drive.training")
 
-RUN_CONFIG = "config.json"  # the resolved config, written when a run starts (resume reads it before epoch 1)
+
 
 
 @dataclass
@@ -129,31 +130,15 @@ def saliency_model(cfg: TrainConfig, run_dir: Path, device):
     return build_saliency(SaliencyModelConfig(checkpoint=summary["best_checkpoint"])).to(device)
 
 
-EPOCH_CHECKPOINT = re.compile(r"agent_epoch_(\d+)\.pt")
-
 #: Overrides that ``resume=RUN`` applies on top of the run's saved config: they change how long it runs, what it
 #: keeps and where it logs, never what it computes. Any other override is refused (it would silently not apply).
 RESUMABLE = ("train.epochs", "train.keep_checkpoints", "train.checkpoint_every_updates", "logger",
              "logger.tensorboard")
 
 
-def epoch_checkpoints(run_dir: str | Path) -> list[Path]:
-    """A run's epoch checkpoints, oldest first, ordered by epoch number (not as text: 1000 comes after 999)."""
-    folder = Path(run_dir) / "checkpoints"
-    numbered = [(int(m.group(1)), p) for p in folder.glob("agent_epoch_*.pt")
-                if (m := EPOCH_CHECKPOINT.fullmatch(p.name))]
-    return [p for _, p in sorted(numbered)]
-
-
 def latest_checkpoint(run_dir: str | Path, map_location="cpu") -> tuple[Path, dict] | None:
-    """The newest intact epoch checkpoint of a run and its payload (None when the run has none yet). A newer one
-    that is truncated or unreadable is skipped with a warning that names it."""
-    for path in reversed(epoch_checkpoints(run_dir)):
-        try:
-            return path, load_checkpoint(path, map_location, kind="agent")
-        except CheckpointError as err:
-            log.warning("skipping %s; falling back to the previous epoch checkpoint", err)
-    return None
+    """The newest intact agent epoch checkpoint of a run and its payload (None when there is none yet)."""
+    return latest_epoch_checkpoint(run_dir, "agent", map_location)
 
 
 def _check_run_folder(run_dir: Path) -> None:
@@ -228,6 +213,103 @@ def clip_lengths(dataset) -> list[int]:
     return [dataset[i].num_frames for i in range(len(dataset))]
 
 
+class RLWorkspace(Workspace):
+    """``drive-train``: the saliency network (pretrained first unless given), the batched env over the training
+    clips, the agent (SAC and its variants with a replay buffer, or REINFORCE on whole episodes)."""
+
+    kind = "agent"
+
+    def preflight(self) -> None:
+        check_train(self.cfg, prepare=ensure_data)  # seconds; generates the synthetic data first if it is missing
+        self.device = resolve_device(self.cfg.device)
+
+    def setup(self, resumed: dict | None) -> None:
+        cfg, device, run_dir = self.cfg, self.device, self.run_dir
+        self.splits = {
+            "train": _limit(open_split(cfg.data, cfg.data.train_split, train=True), cfg.train.max_train_clips),
+            "val": _limit(open_split(cfg.data, cfg.data.val_split), cfg.train.max_val_clips),
+            "test": _limit(open_split(cfg.data, cfg.data.test_split), cfg.train.max_test_clips),
+        }
+        if resumed is not None:  # the saliency network of the interrupted run, not a new pretraining
+            cfg.saliency.checkpoint = resumed["saliency_checkpoint"]
+        self.observer = make_observer(saliency_model(cfg, run_dir, device), cfg.env, device)
+        self.env = BatchDashCamEnv(self.splits["train"], self.observer, cfg.env, batch_size=cfg.train.env_batch,
+                                   autoreset=cfg.agent.variant != "reinforce")  # REINFORCE plays whole episodes
+        self.agent = agent = build_agent(cfg.agent, self.env.state_dim, -np.ones(3), np.ones(3), device=device)
+        if self.writer is not None:
+            self.writer.add_text("config", f"```\n{json.dumps(asdict(cfg), indent=2)}\n```")
+            self.writer.add_scalar("model/agent_parameters", sum(p.numel() for p in agent.parameters()))
+        self.steps_per_epoch = math.ceil(sum(clip_lengths(self.splits["train"])) / cfg.train.env_batch)
+        self.buffer = None
+        if cfg.agent.variant != "reinforce":
+            self.buffer = ReplayBuffer(
+                cfg.agent.replay_size, self.env.state_dim, 3, cfg.agent.hidden_size if agent.recurrent else 0,
+                device=cfg.agent.buffer_device, memory_limit_mb=cfg.agent.buffer_memory_mb,
+                generator=torch.Generator(device=cfg.agent.buffer_device).manual_seed(cfg.seed))
+        self.rollout = start(self.env, agent, seed=cfg.seed) if self.buffer is not None else None
+        self.transitions = 0
+        # Learning starts within the first epoch even on a tiny dataset: at most half its transitions are random.
+        self.warmup = min(cfg.train.start_steps, self.steps_per_epoch * cfg.train.env_batch // 2)
+        if resumed is not None:
+            agent.restore(resumed["agent"])
+            if self.buffer is not None:
+                self._restore_loop(resumed["loop"])
+
+    def _restore_loop(self, state: dict) -> None:
+        self.env.restore(state["env"])
+        hidden = state["hidden"]
+        self.rollout = type(self.rollout)(state["obs"].numpy(), None if hidden is None else
+                                          tuple(h.to(self.agent.device) for h in hidden), {})
+        self.transitions = state["transitions"]
+        if state["buffer"] is not None:
+            self.buffer.load_state_dict(state["buffer"])
+        else:  # train.checkpoint_buffer=false: refill through a new warm-up
+            self.warmup = self.transitions + self.warmup
+            log.warning("the checkpoint holds no replay buffer (train.checkpoint_buffer=false): it refills "
+                        "through a new warm-up of random actions, so this run will not end with the numbers "
+                        "of an uninterrupted one")
+
+    def train_epoch(self, epoch: int) -> dict:
+        cfg = self.cfg
+        if self.buffer is not None:
+            self.rollout, self.transitions, reward = sac_steps(
+                cfg, self.env, self.agent, self.buffer, self.rollout, self.transitions, self.steps_per_epoch,
+                self.warmup, self.writer, partial(self._snapshot, epoch))
+        else:
+            reward = _reinforce_epoch(cfg, self.env, self.agent, self.splits["train"], self.writer)
+        return {"train_reward": reward, "updates": self.agent.updates}
+
+    def _snapshot(self, epoch: int, updates: int) -> None:
+        """An agent-only checkpoint every ``train.checkpoint_every_updates`` updates (not resumable)."""
+        save_checkpoint(self.ckpt_dir / f"agent_update_{updates:08d}.pt",
+                        {**self.checkpoint_base(epoch), "updates": updates})
+        keep_last(self.ckpt_dir, r"agent_update_(\d+)\.pt", self.cfg.train.keep_checkpoints)
+
+    def score(self, split: str) -> tuple[dict, dict]:
+        return score(self.agent, self.splits[split], self.observer, self.cfg)
+
+    def model_state(self, epoch: int) -> dict:
+        cfg, clip = self.cfg, self.splits["train"][0]
+        return {"agent": self.agent.checkpoint(),
+                "saliency_checkpoint": cfg.saliency.checkpoint or str(self.run_dir / "saliency" / "checkpoints" /
+                                                                      "best.pt"),
+                "frame_size": list(clip.size), "step_fps": float(clip.fps), "state_dim": self.env.state_dim}
+
+    def loop_state(self) -> dict | None:
+        if self.buffer is None:
+            return None
+        rollout = self.rollout
+        return {"env": self.env.snapshot(), "obs": torch.from_numpy(rollout.obs), "transitions": self.transitions,
+                "hidden": None if rollout.hidden is None else tuple(h.cpu() for h in rollout.hidden),
+                "buffer": self.buffer.state_dict() if self.cfg.train.checkpoint_buffer else None}
+
+    def load_model(self, payload: dict) -> None:
+        self.agent.restore(payload["agent"])
+
+    def write_outputs(self, played: dict) -> None:
+        save_scores(self.run_dir / "test_scores.npz", played)
+
+
 def train(cfg: TrainConfig, run_dir: str | Path, writer=None) -> dict:
     """Train, validate every epoch, keep the checkpoint best on validation, test it once; return the summary.
 
@@ -235,113 +317,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, writer=None) -> dict:
     ``cfg.resume`` the run continues from its newest intact epoch checkpoint, or, if it was killed before its
     first epoch ended, from its saliency pretraining's last checkpoint.
     """
-    run_dir, started = Path(run_dir), time.perf_counter()
-    seed_everything(cfg.seed, cfg.deterministic)
-    check_train(cfg, prepare=ensure_data)  # seconds; generates the synthetic data first if it is missing
-    device = resolve_device(cfg.device)
-    if not cfg.resume:
-        atomic_write_text(run_dir / RUN_CONFIG, json.dumps(asdict(cfg), indent=2))
-    splits = {
-        "train": _limit(open_split(cfg.data, cfg.data.train_split, train=True), cfg.train.max_train_clips),
-        "val": _limit(open_split(cfg.data, cfg.data.val_split), cfg.train.max_val_clips),
-        "test": _limit(open_split(cfg.data, cfg.data.test_split), cfg.train.max_test_clips),
-    }
-    found = latest_checkpoint(run_dir) if cfg.resume else None
-    resumed = found[1] if found else None
-    last_good = found[0] if found else None  # what a stop on a non-finite number points the user to
-    if resumed is not None:  # the saliency network of the interrupted run, not a new pretraining
-        cfg.saliency.checkpoint = resumed["saliency_checkpoint"]
-    observer = make_observer(saliency_model(cfg, run_dir, device), cfg.env, device)
-    env = BatchDashCamEnv(splits["train"], observer, cfg.env, batch_size=cfg.train.env_batch,
-                          autoreset=cfg.agent.variant != "reinforce")  # REINFORCE plays whole episodes
-    agent = build_agent(cfg.agent, env.state_dim, -np.ones(3), np.ones(3), device=device)
-    if writer is not None:
-        writer.add_text("config", f"```\n{json.dumps(asdict(cfg), indent=2)}\n```")
-        writer.add_scalar("model/agent_parameters", sum(p.numel() for p in agent.parameters()))
-    steps_per_epoch = math.ceil(sum(clip_lengths(splits["train"])) / cfg.train.env_batch)
-    ckpt_dir, history, best = run_dir / "checkpoints", [], None
-    buffer = None
-    if cfg.agent.variant != "reinforce":
-        buffer = ReplayBuffer(cfg.agent.replay_size, env.state_dim, 3, cfg.agent.hidden_size if agent.recurrent else 0,
-                              device=cfg.agent.buffer_device, memory_limit_mb=cfg.agent.buffer_memory_mb,
-                              generator=torch.Generator(device=cfg.agent.buffer_device).manual_seed(cfg.seed))
-    rollout = start(env, agent, seed=cfg.seed) if buffer is not None else None
-    transitions, first_epoch = 0, 1
-    # Learning starts within the first epoch even on a tiny dataset: at most half its transitions are random.
-    warmup = min(cfg.train.start_steps, steps_per_epoch * cfg.train.env_batch // 2)
-    if resumed is not None:
-        first_epoch, history, best = resumed["epoch"] + 1, resumed["history"], resumed["best"]
-        agent.restore(resumed["agent"])
-        if buffer is not None:
-            state = resumed["loop"]
-            env.restore(state["env"])
-            hidden = state["hidden"]
-            rollout = type(rollout)(state["obs"].numpy(), None if hidden is None else
-                                    tuple(h.to(agent.device) for h in hidden), {})
-            transitions = state["transitions"]
-            if state["buffer"] is not None:
-                buffer.load_state_dict(state["buffer"])
-            else:  # train.checkpoint_buffer=false: refill through a new warm-up
-                warmup = transitions + warmup
-                log.warning("the checkpoint holds no replay buffer (train.checkpoint_buffer=false): it refills "
-                            "through a new warm-up of random actions, so this run will not end with the numbers "
-                            "of an uninterrupted one")
-        restore_rng_states(resumed["rng"])  # last: building everything above drew from the generators
-        log.info("resuming %s after epoch %d (%s)", run_dir, resumed["epoch"], last_good.name)
-
-    def base_payload(epoch: int) -> dict:
-        """What every agent checkpoint holds: enough to rebuild, evaluate or predict with the agent."""
-        return {"kind": "agent", "epoch": epoch, "agent": agent.checkpoint(), "rng": rng_states(),
-                "config": json.loads(json.dumps(asdict(cfg))), "code_version": code_version(),
-                "saliency_checkpoint": cfg.saliency.checkpoint or str(run_dir / "saliency" / "checkpoints" / "best.pt"),
-                "frame_size": list(splits["train"][0].size), "step_fps": float(splits["train"][0].fps),
-                "state_dim": env.state_dim}
-
-    def snapshot(epoch: int, updates: int) -> None:
-        save_checkpoint(ckpt_dir / f"agent_update_{updates:08d}.pt", {**base_payload(epoch), "updates": updates})
-        keep_last(ckpt_dir, r"agent_update_(\d+)\.pt", cfg.train.keep_checkpoints)
-
-    for epoch in tqdm(range(first_epoch, cfg.train.epochs + 1), desc="epochs", unit="epoch"):
-        try:
-            if buffer is not None:
-                rollout, transitions, rewards = sac_steps(cfg, env, agent, buffer, rollout, transitions,
-                                                           steps_per_epoch, warmup, writer, partial(snapshot, epoch))
-            else:
-                rewards = _reinforce_epoch(cfg, env, agent, splits["train"], writer)
-        except NonFiniteError as err:
-            where = last_good or "none yet (no epoch had finished)"
-            raise NonFiniteError(f"epoch {epoch}, {err}; stopping. The last good checkpoint is {where}") from None
-        val, _ = score(agent, splits["val"], observer, cfg)
-        record = {"epoch": epoch, "train_reward": rewards, "val": val, "updates": agent.updates}
-        history.append(record)
-        _log(writer, "val", val, epoch)
-        payload = {**base_payload(epoch), "metrics": record}
-        chosen = val.get(cfg.train.select_metric)
-        if chosen is not None and (best is None or chosen > best["val"][cfg.train.select_metric]):
-            best = record
-            save_checkpoint(ckpt_dir / "best.pt", payload)
-        payload["history"], payload["best"] = history, best
-        if buffer is not None:
-            payload["loop"] = {"env": env.snapshot(), "obs": torch.from_numpy(rollout.obs), "transitions": transitions,
-                               "hidden": None if rollout.hidden is None else tuple(h.cpu() for h in rollout.hidden),
-                               "buffer": buffer.state_dict() if cfg.train.checkpoint_buffer else None}
-        last_good = save_checkpoint(ckpt_dir / f"agent_epoch_{epoch:03d}.pt", payload)  # resumable state, last
-        keep_last(ckpt_dir, r"agent_epoch_(\d+)\.pt", cfg.train.keep_checkpoints)
-        log.info("epoch %d: train reward %.3f, val %s %.3f", epoch, rewards, cfg.train.select_metric,
-                 float("nan") if chosen is None else chosen)
-    if best is None:  # the selection metric was never defined: the last epoch's agent (loaded or trained) is best
-        best = history[-1]
-        save_checkpoint(ckpt_dir / "best.pt", {**base_payload(best["epoch"]), "metrics": best})
-    agent.restore(load_checkpoint(ckpt_dir / "best.pt", map_location=device, kind="agent")["agent"])
-    test, played = score(agent, splits["test"], observer, cfg)
-    _log(writer, "test", test, best["epoch"])
-    summary = {"best_epoch": best["epoch"], "select_metric": cfg.train.select_metric, "val": best["val"],
-               "test": test, "history": history, "protocol": cfg.train.protocol, "code_version": code_version(),
-               "machine": machine_info(device), "wall_seconds": time.perf_counter() - started}
-    atomic_write_text(run_dir / "results.json", json.dumps(summary, indent=2))
-    atomic_write_text(run_dir / "results.md", results_table(summary))
-    save_scores(run_dir / "test_scores.npz", played)
-    return summary
+    return RLWorkspace(cfg, run_dir, writer).run()
 
 
 def sac_steps(cfg, env, agent, buffer, rollout, transitions, steps, warmup, writer=None, snapshot=None,
@@ -408,20 +384,3 @@ def check_finite(logs: dict[str, float], update: int) -> None:
         raise NonFiniteError(f"update {update}: non-finite {bad}")
 
 
-def _log(writer, section: str, metrics: dict, step: int) -> None:
-    if writer is None:
-        return
-    for key, value in metrics.items():
-        if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
-            writer.add_scalar(f"{section}/{key}", value, step)
-
-
-def results_table(summary: dict) -> str:
-    """A markdown table of the validation (best epoch) and test metrics."""
-    keys = [k for k, v in summary["test"].items() if isinstance(v, (int, float)) and not isinstance(v, bool)]
-    lines = [f"Protocol `{summary['protocol']}`; best epoch {summary['best_epoch']} by validation "
-             f"`{summary['select_metric']}`.", "", "| metric | validation | test |", "|---|---|---|"]
-    for key in keys:
-        val = summary["val"].get(key)
-        lines.append(f"| {key} | {'' if val is None else f'{val:.4g}'} | {summary['test'][key]:.4g} |")
-    return "\n".join(lines) + "\n"

@@ -1,0 +1,190 @@
+"""The run skeleton every learner shares: run folder, preflight, resume, epoch -> validate -> select ->
+checkpoint, one test, the results files (in the manner of DrQ-v2's ``Workspace``).
+
+A learner subclasses :class:`Workspace` and supplies only what differs: how it checks its config
+(:meth:`~Workspace.preflight`), builds its parts (:meth:`~Workspace.setup`), trains for an epoch
+(:meth:`~Workspace.train_epoch`), scores a split (:meth:`~Workspace.score`) and what its checkpoints hold
+(:meth:`~Workspace.model_state`, :meth:`~Workspace.loop_state`). The loop itself reads like the protocol every
+run follows:
+
+    preflight -> setup (resuming from the newest intact epoch checkpoint) -> for each epoch: train, validate,
+    keep the best on validation, write the resumable checkpoint -> test the best once -> results.json / .md
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import re
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+from tqdm import tqdm
+
+from ..data.video import atomic_write_text
+from ..seeding import restore_rng_states, rng_states, seed_everything
+from .checkpoints import CheckpointError, code_version, keep_last, load_checkpoint, machine_info, save_checkpoint
+from .rollout import NonFiniteError
+
+log = logging.getLogger("drive.training")
+
+RUN_CONFIG = "config.json"  # the resolved config, written when a run starts (resume reads it before epoch 1)
+
+
+class Workspace:
+    """One training run in ``run_dir``. ``cfg`` has ``seed``, ``deterministic``, ``resume`` and a ``train`` node
+    with ``epochs``, ``protocol``, ``select_metric`` and ``keep_checkpoints``.
+
+    Checkpoints are ``checkpoints/<kind>_epoch_NNN.pt`` (resumable: model, loop state, history, RNG states) and
+    ``checkpoints/best.pt`` (the epoch best on validation, which the test scores)."""
+
+    kind = "agent"
+    """Checkpoint kind and file prefix."""
+
+    def __init__(self, cfg, run_dir: str | Path, writer=None):
+        self.cfg, self.run_dir, self.writer = cfg, Path(run_dir), writer
+        self.ckpt_dir = self.run_dir / "checkpoints"
+        self.history: list[dict] = []
+        self.best: dict | None = None
+        self.last_good: Path | None = None  # the newest epoch checkpoint: where a stop points the user to
+        self.device = "cpu"
+
+    # -- what a learner supplies ------------------------------------------------------------------------------
+
+    def preflight(self) -> None:
+        """Check the config and the data in seconds, before any compute; raise on any problem."""
+
+    def setup(self, resumed: dict | None) -> None:
+        """Build data, models and loop state; with ``resumed`` (an epoch checkpoint) put them back as saved."""
+        raise NotImplementedError
+
+    def train_epoch(self, epoch: int) -> dict:
+        """Train for one epoch; return the numbers to keep in the epoch's record (e.g. ``train_reward``)."""
+        raise NotImplementedError
+
+    def score(self, split: str) -> tuple[dict, dict]:
+        """(metrics, what was played) of the current model on ``split`` ("val" or "test")."""
+        raise NotImplementedError
+
+    def model_state(self, epoch: int) -> dict:
+        """What every checkpoint holds about the model: enough to rebuild, evaluate or predict with it."""
+        raise NotImplementedError
+
+    def loop_state(self) -> dict:
+        """What resuming needs beyond the model (buffers, env positions); kept in epoch checkpoints only."""
+        return {}
+
+    def load_model(self, payload: dict) -> None:
+        """Put a checkpoint's model back (the best one, before the test)."""
+        raise NotImplementedError
+
+    def write_outputs(self, played: dict) -> None:
+        """Extra files from the test pass (e.g. a score dump)."""
+
+    # -- the skeleton ---------------------------------------------------------------------------------------
+
+    def run(self) -> dict:
+        started = time.perf_counter()
+        cfg = self.cfg
+        seed_everything(cfg.seed, cfg.deterministic)
+        self.preflight()
+        if not cfg.resume:
+            atomic_write_text(self.run_dir / RUN_CONFIG, json.dumps(asdict(cfg), indent=2))
+        found = latest_epoch_checkpoint(self.run_dir, self.kind) if cfg.resume else None
+        resumed = found[1] if found else None
+        self.setup(resumed)
+        first_epoch = 1
+        if resumed is not None:
+            self.last_good = found[0]
+            first_epoch, self.history, self.best = resumed["epoch"] + 1, resumed["history"], resumed["best"]
+            restore_rng_states(resumed["rng"])  # last: building everything above drew from the generators
+            log.info("resuming %s after epoch %d (%s)", self.run_dir, resumed["epoch"], self.last_good.name)
+        for epoch in tqdm(range(first_epoch, cfg.train.epochs + 1), desc="epochs", unit="epoch"):
+            self.epoch(epoch)
+        return self.test(started)
+
+    def epoch(self, epoch: int) -> None:
+        """Train, validate, keep the best, write the resumable checkpoint."""
+        try:
+            numbers = self.train_epoch(epoch)
+        except NonFiniteError as err:
+            where = self.last_good or "none yet (no epoch had finished)"
+            raise NonFiniteError(f"epoch {epoch}, {err}; stopping. The last good checkpoint is {where}") from None
+        val, _ = self.score("val")
+        record = {"epoch": epoch, **numbers, "val": val}
+        self.history.append(record)
+        self.log_metrics("val", val, epoch)
+        payload = {**self.checkpoint_base(epoch), "metrics": record}
+        metric = self.cfg.train.select_metric
+        chosen = val.get(metric)
+        if chosen is not None and (self.best is None or chosen > self.best["val"][metric]):
+            self.best = record
+            save_checkpoint(self.ckpt_dir / "best.pt", payload)
+        payload.update(history=self.history, best=self.best, loop=self.loop_state())
+        self.last_good = save_checkpoint(self.ckpt_dir / f"{self.kind}_epoch_{epoch:03d}.pt", payload)  # last
+        keep_last(self.ckpt_dir, rf"{self.kind}_epoch_(\d+)\.pt", self.cfg.train.keep_checkpoints)
+        log.info("epoch %d: %s, val %s %.3f", epoch, ", ".join(f"{k} {v:.3f}" for k, v in numbers.items()
+                                                               if isinstance(v, float)),
+                 metric, float("nan") if chosen is None else chosen)
+
+    def checkpoint_base(self, epoch: int) -> dict:
+        return {"kind": self.kind, "epoch": epoch, **self.model_state(epoch), "rng": rng_states(),
+                "config": json.loads(json.dumps(asdict(self.cfg))), "code_version": code_version()}
+
+    def test(self, started: float) -> dict:
+        """Score the epoch best on validation once on the test split; write results.json and results.md."""
+        if self.best is None:  # the selection metric was never defined: the last epoch's model is the best
+            self.best = self.history[-1]
+            save_checkpoint(self.ckpt_dir / "best.pt", {**self.checkpoint_base(self.best["epoch"]),
+                                                        "metrics": self.best})
+        self.load_model(load_checkpoint(self.ckpt_dir / "best.pt", map_location=self.device, kind=self.kind))
+        test, played = self.score("test")
+        self.log_metrics("test", test, self.best["epoch"])
+        train = self.cfg.train
+        summary = {"best_epoch": self.best["epoch"], "select_metric": train.select_metric, "val": self.best["val"],
+                   "test": test, "history": self.history, "protocol": train.protocol,
+                   "code_version": code_version(), "machine": machine_info(self.device),
+                   "wall_seconds": time.perf_counter() - started}
+        atomic_write_text(self.run_dir / "results.json", json.dumps(summary, indent=2))
+        atomic_write_text(self.run_dir / "results.md", results_table(summary))
+        self.write_outputs(played)
+        return summary
+
+    def log_metrics(self, section: str, metrics: dict, step: int) -> None:
+        if self.writer is None:
+            return
+        for key, value in metrics.items():
+            if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
+                self.writer.add_scalar(f"{section}/{key}", value, step)
+
+
+def epoch_checkpoints(run_dir: str | Path, kind: str = "agent") -> list[Path]:
+    """A run's epoch checkpoints, oldest first, ordered by epoch number (not as text: 1000 comes after 999)."""
+    pattern = re.compile(rf"{kind}_epoch_(\d+)\.pt")
+    numbered = [(int(m.group(1)), p) for p in (Path(run_dir) / "checkpoints").glob(f"{kind}_epoch_*.pt")
+                if (m := pattern.fullmatch(p.name))]
+    return [p for _, p in sorted(numbered)]
+
+
+def latest_epoch_checkpoint(run_dir: str | Path, kind: str = "agent", map_location="cpu") -> tuple[Path, dict] | None:
+    """The newest intact epoch checkpoint of a run and its payload (None when the run has none yet). A newer one
+    that is truncated or unreadable is skipped with a warning that names it."""
+    for path in reversed(epoch_checkpoints(run_dir, kind)):
+        try:
+            return path, load_checkpoint(path, map_location, kind=kind)
+        except CheckpointError as err:
+            log.warning("skipping %s; falling back to the previous epoch checkpoint", err)
+    return None
+
+
+def results_table(summary: dict) -> str:
+    """A markdown table of the validation (best epoch) and test metrics."""
+    keys = [k for k, v in summary["test"].items() if isinstance(v, (int, float)) and not isinstance(v, bool)]
+    lines = [f"Protocol `{summary['protocol']}`; best epoch {summary['best_epoch']} by validation "
+             f"`{summary['select_metric']}`.", "", "| metric | validation | test |", "|---|---|---|"]
+    for key in keys:
+        val = summary["val"].get(key)
+        lines.append(f"| {key} | {'' if val is None else f'{val:.4g}'} | {summary['test'][key]:.4g} |")
+    return "\n".join(lines) + "\n"
