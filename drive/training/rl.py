@@ -25,9 +25,9 @@ from tqdm import tqdm
 from ..agent import AgentConfig, ReplayBuffer, build_agent
 from ..env import BatchDashCamEnv, EnvConfig, make_observer
 from ..evaluation.protocols import evaluate
-from .checkpoints import CheckpointError, keep_last, load_checkpoint, save_checkpoint
+from .checkpoints import keep_last, save_checkpoint
 from .episodes import play_dataset, save_scores
-from .preflight import PreflightError, check_train
+from .preflight import check_train
 from .rollout import NonFiniteError, collect_step, start
 from .saliency import (
     DataConfig,
@@ -39,7 +39,7 @@ from .saliency import (
     train_saliency,
 )
 from .saliency import build_model as build_saliency
-from .workspace import RUN_CONFIG, Workspace, epoch_checkpoints, latest_epoch_checkpoint
+from .workspace import Workspace, latest_epoch_checkpoint, saved_config
 
 log = logging.getLogger("drive.training")
 
@@ -130,55 +130,15 @@ def saliency_model(cfg: TrainConfig, run_dir: Path, device):
     return build_saliency(SaliencyModelConfig(checkpoint=summary["best_checkpoint"])).to(device)
 
 
-#: Overrides that ``resume=RUN`` applies on top of the run's saved config: they change how long it runs, what it
-#: keeps and where it logs, never what it computes. Any other override is refused (it would silently not apply).
-RESUMABLE = ("train.epochs", "train.keep_checkpoints", "train.checkpoint_every_updates", "logger",
-             "logger.tensorboard")
-
-
 def latest_checkpoint(run_dir: str | Path, map_location="cpu") -> tuple[Path, dict] | None:
     """The newest intact agent epoch checkpoint of a run and its payload (None when there is none yet)."""
     return latest_epoch_checkpoint(run_dir, "agent", map_location)
 
 
-def _check_run_folder(run_dir: Path) -> None:
-    if run_dir.is_file():
-        kind = "a file"
-        try:
-            kind = f"a {load_checkpoint(run_dir).get('kind')} checkpoint file"
-        except CheckpointError:
-            pass
-        raise PreflightError([f"resume={run_dir} is {kind}; resume takes the run folder of a drive-train run "
-                              "(the folder holding checkpoints/ and config.json)"])
-    if not run_dir.is_dir():
-        raise PreflightError([f"resume={run_dir}: no such run folder"])
-    if not (run_dir / RUN_CONFIG).is_file() and not epoch_checkpoints(run_dir):
-        if list((run_dir / "checkpoints").glob("saliency_epoch_*.pt")):
-            raise PreflightError([f"resume={run_dir} is a drive-train-saliency run folder, not a drive-train run"])
-        raise PreflightError([f"resume={run_dir}: not a drive-train run folder (no {RUN_CONFIG} and no "
-                              "checkpoints/agent_epoch_*.pt)"])
-
-
 def resume_config(run_dir: str | Path, overrides: dict | None = None) -> TrainConfig:
-    """The resolved config a run was started with, set to resume it, with ``overrides`` (dotted key -> value,
-    keys from :data:`RESUMABLE` only) applied. Raises :class:`PreflightError` for any other key."""
-    from omegaconf import OmegaConf
-
-    run_dir = Path(run_dir)
-    _check_run_folder(run_dir)
-    refused = sorted(k for k in (overrides or {}) if k not in RESUMABLE)
-    if refused:
-        raise PreflightError([f"resume continues {run_dir} with its saved config; these overrides would change "
-                              f"what it computes and are refused: {', '.join(refused)} (allowed with resume: "
-                              f"{', '.join(RESUMABLE)})"])
-    found = latest_checkpoint(run_dir)
-    saved = found[1]["config"] if found else json.loads((run_dir / RUN_CONFIG).read_text())
-    node = OmegaConf.merge(OmegaConf.structured(TrainConfig), saved)
-    for key, value in (overrides or {}).items():
-        OmegaConf.update(node, key, value, merge=isinstance(value, dict))  # a group (logger=none) merges
-    cfg = OmegaConf.to_object(node)
-    cfg.resume = str(run_dir)
-    return cfg
+    """The resolved config a ``drive-train`` run was started with, set to resume it, with ``overrides`` (keys
+    from :data:`~drive.training.workspace.RESUMABLE` only) applied; see :func:`saved_config`."""
+    return saved_config(TrainConfig, "agent", run_dir, overrides, app="drive-train")
 
 
 def score(agent, dataset, observer, cfg: TrainConfig) -> tuple[dict, dict]:

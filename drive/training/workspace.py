@@ -32,6 +32,11 @@ log = logging.getLogger("drive.training")
 
 RUN_CONFIG = "config.json"  # the resolved config, written when a run starts (resume reads it before epoch 1)
 
+#: Overrides that ``resume=RUN`` applies on top of the run's saved config: they change how long it runs, what it
+#: keeps and where it logs, never what it computes. Any other override is refused (it would silently not apply).
+RESUMABLE = ("train.epochs", "train.keep_checkpoints", "train.checkpoint_every_updates", "logger",
+             "logger.tensorboard")
+
 
 class Workspace:
     """One training run in ``run_dir``. ``cfg`` has ``seed``, ``deterministic``, ``resume`` and a ``train`` node
@@ -177,6 +182,55 @@ def latest_epoch_checkpoint(run_dir: str | Path, kind: str = "agent", map_locati
         except CheckpointError as err:
             log.warning("skipping %s; falling back to the previous epoch checkpoint", err)
     return None
+
+
+def _check_run_folder(run_dir: Path, kind: str, app: str) -> None:
+    from .preflight import PreflightError
+
+    if run_dir.is_file():
+        what = "a file"
+        try:
+            what = f"a {load_checkpoint(run_dir).get('kind')} checkpoint file"
+        except CheckpointError:
+            pass
+        raise PreflightError([f"resume={run_dir} is {what}; resume takes the run folder of a {app} run "
+                              "(the folder holding checkpoints/ and config.json)"])
+    if not run_dir.is_dir():
+        raise PreflightError([f"resume={run_dir}: no such run folder"])
+    if not (run_dir / RUN_CONFIG).is_file() and not epoch_checkpoints(run_dir, kind):
+        for other, name in (("saliency", "drive-train-saliency"), ("agent", "drive-train"), ("probe", "drive-probe")):
+            if other != kind and list((run_dir / "checkpoints").glob(f"{other}_epoch_*.pt")):
+                raise PreflightError([f"resume={run_dir} is a {name} run folder, not a {app} run"])
+        raise PreflightError([f"resume={run_dir}: not a {app} run folder (no {RUN_CONFIG} and no "
+                              f"checkpoints/{kind}_epoch_*.pt)"])
+
+
+def saved_config(schema: type, kind: str, run_dir: str | Path, overrides: dict | None = None, app: str = "the"):
+    """The resolved config (of ``schema``) a run was started with, from its newest intact epoch checkpoint or,
+    before its first epoch ended, from its ``config.json``; set to resume it, with ``overrides`` (dotted key ->
+    value, keys from :data:`RESUMABLE` only) applied. Raises ``PreflightError`` for any other key."""
+    from omegaconf import OmegaConf
+
+    from .preflight import PreflightError
+
+    run_dir = Path(run_dir)
+    _check_run_folder(run_dir, kind, app)
+    refused = sorted(k for k in (overrides or {}) if k not in RESUMABLE)
+    if refused:
+        raise PreflightError([f"resume continues {run_dir} with its saved config; these overrides would change "
+                              f"what it computes and are refused: {', '.join(refused)} (allowed with resume: "
+                              f"{', '.join(RESUMABLE)})"])
+    found = latest_epoch_checkpoint(run_dir, kind)
+    saved = found[1]["config"] if found else json.loads((run_dir / RUN_CONFIG).read_text())
+    node = OmegaConf.merge(OmegaConf.structured(schema), saved)
+    absent = sorted(k for k in (overrides or {}) if OmegaConf.select(node, k, default="<absent>") == "<absent>")
+    if absent:
+        raise PreflightError([f"resume: {run_dir} has no {', '.join(absent)} to override"])
+    for key, value in (overrides or {}).items():
+        OmegaConf.update(node, key, value, merge=isinstance(value, dict))  # a group (logger=none) merges
+    cfg = OmegaConf.to_object(node)
+    cfg.resume = str(run_dir)
+    return cfg
 
 
 def results_table(summary: dict) -> str:

@@ -13,8 +13,9 @@ from drive.agent import AgentConfig
 from drive.training import rl
 from drive.training.checkpoints import CheckpointError, load_checkpoint, save_checkpoint
 from drive.training.preflight import PreflightError
-from drive.training.rl import LoopConfig, TrainConfig, epoch_checkpoints, latest_checkpoint, resume_config, train
+from drive.training.rl import LoopConfig, TrainConfig, latest_checkpoint, resume_config, train
 from drive.training.saliency import DataConfig, SaliencyModelConfig, SaliencyTrainConfig, train_saliency
+from drive.training.workspace import epoch_checkpoints
 
 
 def quick(root, saliency, **loop) -> TrainConfig:
