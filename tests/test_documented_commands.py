@@ -9,16 +9,17 @@ import pytest
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-import drive.cli.synth  # noqa: F401  (each app registers its schema on import)
+import drive.cli.probe  # noqa: F401  (each app registers its schema on import)
+import drive.cli.synth  # noqa: F401
 import drive.cli.train  # noqa: F401
 import drive.cli.train_saliency  # noqa: F401
 from drive.cli._hydra import CONFIGS
 
 ROOT = Path(__file__).resolve().parents[1]
-APPS = {"drive-synth": "synth", "drive-train": "train", "drive-train-saliency": "saliency"}
+APPS = {"drive-synth": "synth", "drive-train": "train", "drive-train-saliency": "saliency", "drive-probe": "probe"}
 DOCUMENTS = [ROOT / "README.md", ROOT / "data" / "README.md", *sorted((ROOT / "docs").glob("*.md")),
              *sorted((ROOT / "configs").rglob("*.yaml"))]
-COMMAND = re.compile(r"(?<![\w/-])(drive-synth|drive-train-saliency|drive-train)(?![\w-])")
+COMMAND = re.compile(r"(?<![\w/-])(drive-synth|drive-train-saliency|drive-train|drive-probe)(?![\w-])")
 ALTERNATIVE = "\u2016"  # stands for a table's escaped ``\|`` while a line is split
 
 

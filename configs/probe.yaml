@@ -1,0 +1,38 @@
+# drive-probe: a supervised GRU probe on the states the agent could see, as a floor or a ceiling for the agent.
+#   drive-probe saliency.checkpoint=outputs/saliency/RUN/checkpoints/best.pt               # bottom-up floor
+#   drive-probe probe.features=top_down_gt saliency.checkpoint=outputs/saliency/RUN/checkpoints/best.pt
+#   drive-probe probe.features=kinematics probe.labels=onset                               # perfect perception
+defaults:
+  - probe_schema       # the structured schema (drive.training.probes.ProbeConfig)
+  - data: synthetic_small
+  - saliency: light
+  - env: default
+  - _self_
+
+seed: 0
+device: auto
+deterministic: true
+resume: null
+
+probe:
+  features: bottom_up    # bottom_up | top_down_gt (privileged) | kinematics (synthetic, perfect perception)
+  labels: earliness      # earliness (the agent's weighted loss) | onset (positive from the hazard onset on)
+  hidden_size: 64
+  lr: 1.0e-3
+  batch_clips: 16
+
+train:
+  epochs: 30
+  protocol: corrected
+  select_metric: auc_video
+  keep_checkpoints: 2
+
+hydra:
+  run:
+    dir: ${drive.resume_or:${resume},outputs/probe/${now:%Y-%m-%d_%H-%M-%S}}
+  output_subdir: ${drive.hydra_subdir:${resume},${now:%Y-%m-%d_%H-%M-%S}}
+  sweep:
+    dir: multirun/probe/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false
