@@ -3,6 +3,9 @@
 #   drive-train --config-name bench -m hydra/launcher=local_parallel   # 2. the sweep, two runs at a time
 #   python scripts/make_results_table.py multirun/bench/<stamp> # 3. docs/results.md and its figure
 # Every run reads the same pretrained saliency network, so the rows differ only in the agent and the fusion.
+# The rows are the paper's as it defines them: its sparse fixation supervision I[t > t_a] (each preset sets
+# env.fixation_supervision: paper), the clip end terminal (agent.clip_end default) and agent.collect: auto
+# (sampled for SAC with its actor gradient, deterministic for SL, deterministic plus noise for the detached actor).
 defaults:
   - train
   - override data: synthetic_bench

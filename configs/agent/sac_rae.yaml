@@ -25,3 +25,10 @@ use_fixation: true        # false: no_fixation (drop the env's fixation reward t
 replay_size: 100000
 buffer_device: cpu
 buffer_memory_mb: 4096
+clip_end: terminal        # terminal | no_bootstrap_last | bootstrap: how a clip's last transition is stored.
+                          # bootstrap (through a stand-in next state equal to the last) weighs the last reward
+                          # 79.4 against 20.6 for the 23 others in V(s_0) (T 24, gamma 0.99); see AgentConfig
+collect: auto             # auto | stochastic | deterministic | noisy: how training collects. auto: sampled where
+                          # the log-std learns (SAC's actor gradient); deterministic for sl/sl_mlp; noisy under
+                          # the detached actor (actor_rl_gradient: false)
+collect_noise: 0.1        # std of the noisy collection, action units

@@ -1,4 +1,6 @@
 # @package _global_
-# Paper ablation row: bottom-up attention only (no foveated top-down pass).
+# Paper ablation row: bottom-up attention only (no foveated top-down pass). The paper's fixation supervision
+# I[t > t_a], as every paper row (see drive.yaml).
 env:
   fusion: bottom_up
+  fixation_supervision: paper

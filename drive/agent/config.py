@@ -4,7 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-VARIANTS = ("sac_rae", "sac_mlp", "sl", "reinforce")
+VARIANTS = ("sac_rae", "sac_mlp", "sl", "sl_mlp", "reinforce")
+CRITIC_FREE = ("sl", "sl_mlp")
+"""The variants trained by the supervised losses alone: no critic, no temperature, no RL gradient."""
+CLIP_ENDS = ("terminal", "no_bootstrap_last", "bootstrap")
+COLLECT_MODES = ("auto", "stochastic", "deterministic", "noisy")
 
 
 @dataclass
@@ -13,7 +17,11 @@ class AgentConfig:
 
     variant: str = "sac_rae"
     """sac_rae (DRIVE: a shared RAE encoder), sac_mlp (no encoder; the heads read halves of the state), sl
-    (supervised losses only, no critic) or reinforce (policy gradient with a value baseline)."""
+    (the paper's SL row and the reference's ``pure_sl``: the RAE encoder and decoder kept and trained by the
+    reconstruction loss, the heads reading its latent detached, but no critic and no temperature), sl_mlp
+    (supervised losses only and no encoder either: the heads read halves of the state as in sac_mlp; "SL" as
+    this project had it before, which differs from DRIVE in two components) or reinforce (policy gradient with
+    a value baseline)."""
     layout: str = "drive"
     """"drive": an accident head (1 action, recurrent) and a fixation head (2 actions); "single": one head
     over every action dimension (generic gymnasium Box environments)."""
@@ -58,9 +66,72 @@ class AgentConfig:
     """reinforce: weight of the entropy bonus."""
     grad_clip: float = 40.0
     """reinforce: gradient-norm clip."""
+    clip_end: str = "terminal"
+    """How the transition stored for a clip's last step is flagged (the env reports ``truncated`` there and has
+    no next frame, so its ``next_obs`` is the last state itself).
+
+    * "terminal": the clip end is an MDP termination (stored ``terminated=True``, ``truncated=False``): the
+      TD target of the last transition is its reward alone, y = r. The reference does this (its ``done`` is 1
+      on the last step; the paper's Eq. 15 has the (1 - d) factor).
+    * "no_bootstrap_last": the last transition gets no bootstrap target (stored ``terminated=True``) but keeps
+      ``truncated=True``, so a consumer that tells a time limit from an absorbing end still sees a time limit.
+      For this SAC the targets are those of "terminal"; only the stored ``truncated`` flag differs.
+    * "bootstrap": the clip end is a time limit and the critic bootstraps through it (stored
+      ``terminated=False``, ``truncated=True``). As the next state is the last state itself, this is a
+      self-loop: V(s_last) = r_last / (1 - gamma) = 100 r_last at gamma 0.99, so in V(s_0) of a T = 24 step
+      clip the last reward weighs gamma^23 / (1 - gamma) = 79.4 against (1 - gamma^23) / (1 - gamma) = 20.6
+      for the 23 others together (terminal: 0.79 against 20.6); at T = 30 (the bench preset's 150 frames every
+      5th) 74.7 against 25.3.
+
+    Default "terminal": a clip is the whole task (nothing after its last frame is observed, rewarded or
+    scored by the metrics), so its return is the finite sum over its steps; bootstrapping would need a real
+    next state, and with the stand-in self-loop it makes the last step's reward (for a positive, the fixation
+    reward after the accident; for a negative, the last call's constant and its fixation reward under dense
+    supervision) set most of every value. The flags only change the critic's targets: the training loop and
+    the recurrent state see the env's ``truncated`` either way."""
+    collect: str = "auto"
+    """How the training loop's env steps choose actions (evaluation is always deterministic, tanh(mean)).
+
+    * "stochastic": sample the tanh-Gaussian heads (SAC's behaviour policy).
+    * "deterministic": tanh(mean), the action evaluation takes.
+    * "noisy": tanh(mean) plus Gaussian noise of std ``collect_noise`` (action units), clipped to the box.
+    * "auto": "stochastic" where the log-std heads learn (an entropy-regularised SAC actor loss with its
+      gradient); otherwise the spread is never trained and sampling it foveates at near-random points that
+      evaluation never visits, so: "deterministic" for the critic-free variants (sl, sl_mlp: their losses read
+      labels and ground truth, never the stored action, so the only effect of the collection is which states
+      are stored, and the deterministic policy's are the ones evaluation sees) and "noisy" for the detached
+      actor (``actor_rl_gradient=False``: its critic fits Q(s, a) on the stored actions and shapes the encoder
+      the heads read, so it needs some spread of actions around the policy's own)."""
+    collect_noise: float = 0.1
+    """Std of the "noisy" collection's Gaussian, in action units ([-1, 1] per dimension; 0.1 = 5% of the
+    picture's width for a fixation, well inside the fovea)."""
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
             raise ValueError(f"agent variant must be one of {VARIANTS}, got {self.variant!r}")
         if self.layout not in ("drive", "single"):
             raise ValueError(f"agent layout must be 'drive' or 'single', got {self.layout!r}")
+        if self.clip_end not in CLIP_ENDS:
+            raise ValueError(f"agent clip_end must be one of {CLIP_ENDS}, got {self.clip_end!r}")
+        if self.collect not in COLLECT_MODES:
+            raise ValueError(f"agent collect must be one of {COLLECT_MODES}, got {self.collect!r}")
+        if self.collect_noise < 0:
+            raise ValueError(f"agent collect_noise must be >= 0, got {self.collect_noise}")
+
+
+def collection_mode(config) -> str:
+    """The collection ``config.collect`` names, with "auto" resolved: "stochastic", "deterministic" or "noisy".
+
+    Reads attributes only, so a plain namespace or an OmegaConf node serves as well as an AgentConfig; a config
+    without the field collects stochastically (the behaviour before the switch existed)."""
+    mode = getattr(config, "collect", "stochastic")
+    if mode != "auto":
+        return mode
+    variant = getattr(config, "variant", "sac_rae")
+    if variant == "reinforce":
+        return "stochastic"  # the policy gradient needs the sampled actions
+    if variant in CRITIC_FREE:
+        return "deterministic"
+    if not getattr(config, "actor_rl_gradient", True):
+        return "noisy"
+    return "stochastic"

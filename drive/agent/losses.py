@@ -12,7 +12,8 @@ import torch.nn.functional as F
 def td_target(reward, terminated, next_q1, next_q2, next_log_prob, alpha: float, gamma: float) -> torch.Tensor:
     """Clipped double-Q soft target: y = r + gamma (1 - terminated) (min(Q1', Q2') - alpha log pi(a'|s')).
 
-    Only ``terminated`` stops the bootstrap: the end of a clip is a truncation, not an accident.
+    Only ``terminated`` stops the bootstrap. Whether a clip's last transition is stored as terminated is
+    ``AgentConfig.clip_end`` (default "terminal": y = r there; see drive.training.rollout.collect_step).
     """
     soft_value = torch.min(next_q1, next_q2) - alpha * next_log_prob
     return reward + gamma * (1 - terminated.float()) * soft_value

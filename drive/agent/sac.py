@@ -4,9 +4,16 @@
   an RAE reconstruction loss; the heads read its latent detached (SAC-AE), so the actor never moves it.
 * ``sac_mlp``: no encoder; the accident head reads the max-pooled half of the state, the fixation head the
   average-pooled half; the critic reads the whole state.
-* ``sl``: the supervised losses only; no critic, no temperature.
+* ``sl``: the paper's SL row (the reference's ``pure_sl``): the RAE encoder and decoder of ``sac_rae``, trained
+  by the reconstruction loss alone, with the heads reading the latent detached as in ``sac_rae``; no critic and
+  no temperature, so the heads learn from the supervised losses only. "DRIVE vs SL" then differs in the critic
+  (and the temperature) alone.
+* ``sl_mlp``: the supervised losses only and no encoder either (the heads read the halves of the state as in
+  ``sac_mlp``): SL without the RAE, two components away from DRIVE.
 The actor loss is SAC's (with its gradient) plus beta_acc x the anticipation loss plus beta_fix x the fixation
 loss on the deterministic heads; ``actor_rl_gradient=False`` detaches the SAC term as the reference does (B2).
+In the critic-free variants and under the detached actor the log-std heads never receive a gradient; the
+training loop's collection then follows ``AgentConfig.collect`` (see :func:`drive.agent.config.collection_mode`).
 With ``layout="single"`` one head covers every action dimension, which makes this a plain SAC for any
 gymnasium ``Box`` environment.
 """
@@ -21,7 +28,7 @@ import torch
 from torch import nn
 
 from . import losses
-from .config import AgentConfig
+from .config import CRITIC_FREE, AgentConfig
 from .networks import GaussianHead, StateDecoder, StateEncoder, TwinQ, init_weights_
 
 Hidden = tuple[torch.Tensor, torch.Tensor] | None
@@ -48,7 +55,7 @@ class SACAgent(nn.Module):
         self.obs_dim, self.action_dim = obs_dim, len(low)
         if cfg.layout == "drive" and self.action_dim != 3:
             raise ValueError(f"the drive layout needs 3 actions [score, x, y], got {self.action_dim}")
-        uses_encoder = cfg.variant == "sac_rae"
+        uses_encoder = cfg.variant in ("sac_rae", "sl")  # the RAE: sl keeps it, as the reference's pure_sl
         self.encoder = StateEncoder(obs_dim, cfg.latent_dim) if uses_encoder else None
         self.decoder = StateDecoder(cfg.latent_dim, obs_dim) if uses_encoder else None
         head_inputs = self._head_input_dims()
@@ -57,7 +64,7 @@ class SACAgent(nn.Module):
                                         GaussianHead(head_inputs[1], 2, cfg.hidden_size, False)])
         else:
             self.heads = nn.ModuleList([GaussianHead(head_inputs[0], self.action_dim, cfg.hidden_size, False)])
-        self.has_critic = cfg.variant != "sl"
+        self.has_critic = cfg.variant not in CRITIC_FREE
         critic_input = cfg.latent_dim if uses_encoder else obs_dim
         self.critic = TwinQ(critic_input, self.action_dim, cfg.hidden_size) if self.has_critic else None
         init_weights_(self)
@@ -76,9 +83,9 @@ class SACAgent(nn.Module):
 
     def _head_input_dims(self) -> list[int]:
         cfg, d = self.config, self.obs_dim
-        if cfg.variant == "sac_rae":
-            return [cfg.latent_dim, cfg.latent_dim]
-        if cfg.layout == "drive":  # sac_mlp / sl: the accident head reads the max half, the fixation head the avg
+        if self.encoder is not None:  # sac_rae / sl: every head reads the latent
+            return [cfg.latent_dim] * (2 if cfg.layout == "drive" else 1)
+        if cfg.layout == "drive":  # sac_mlp / sl_mlp: the accident head reads the max half, the fixation head the avg
             return [d // 2, d - d // 2]
         return [d]
 
@@ -91,7 +98,8 @@ class SACAgent(nn.Module):
             self.critic_optim = adam(critic_params, lr=cfg.lr)
             self.alpha_optim = adam([self.log_alpha], lr=cfg.lr_alpha)
         if self.encoder is not None:
-            # RAE: reconstruction trains encoder and decoder; weight decay on the decoder only (Eq. 14).
+            # RAE: reconstruction trains encoder and decoder; weight decay on the decoder only (Eq. 14). Without a
+            # critic (sl) this is the only loss that moves the encoder.
             self.ae_optim = adam([{"params": self.encoder.parameters()},
                                   {"params": self.decoder.parameters(), "weight_decay": cfg.weight_decay}], lr=cfg.lr)
 

@@ -193,6 +193,8 @@ class BatchDashCamEnv:
         return self._states(), total.cpu().numpy().astype(np.float32), terminated, truncated, info
 
     def _rewards(self, score: torch.Tensor, fixation: torch.Tensor) -> dict[str, torch.Tensor]:
+        from .rewards import fixation_indicator
+
         cfg, episodes = self.config, self.episodes
         label = torch.tensor([e.clip.label for e in episodes], device=self.device)
         fps = torch.tensor([e.clip.fps for e in episodes], dtype=torch.float32, device=self.device)
@@ -206,6 +208,9 @@ class BatchDashCamEnv:
             nxt = [min(e.t + 1, e.length - 1) for e in episodes]  # the action says where to look next
             target = torch.stack([e.gt_fixations[k] for e, k in zip(episodes, nxt, strict=True)])
             valid = torch.stack([e.gt_mask[k] for e, k in zip(episodes, nxt, strict=True)])
+            steps = torch.tensor([e.t for e in episodes], device=self.device)
+            toa_steps = torch.tensor([e.toa for e in episodes], device=self.device)
+            valid = valid & fixation_indicator(steps, toa_steps, label, cfg.fixation_supervision)
             size = episodes[0].clip.size
             rewards = {"anticipation": anticipation, "fixation": fixation_reward(fixation, target, valid, size,
                                                                                  cfg.fixation_scale)}
@@ -232,9 +237,15 @@ class BatchDashCamEnv:
     def _info(self, score=None, fixation=None, rho=None, rewards=None) -> dict:
         """Per-slot arrays describing the step just taken (score, fixation in pixels, rho, time in seconds) and the
         clip (label, toa as a step index and ``toa_time`` in seconds, -1 for negatives), with the ground-truth
-        fixation of the next frame in pixels and in action coordinates (what the fixation loss compares)."""
+        fixation of the next frame in pixels and in action coordinates (what the fixation loss compares). Its
+        mask (``gt_fixation_mask``) is limited to the steps ``fixation_supervision`` supervises, as the reward."""
+        from .rewards import fixation_indicator
+
         episodes = self.episodes
         gt = torch.stack([e.gt_fixations[min(e.t + 1, e.length - 1)] for e in episodes])  # where to look next
+        supervised = fixation_indicator(torch.tensor([e.t for e in episodes]), torch.tensor([e.toa for e in episodes]),
+                                        torch.tensor([e.clip.label for e in episodes]),
+                                        self.config.fixation_supervision).numpy()
         info = {
             "video_id": [e.clip.video_id for e in episodes],
             "clip_index": np.array([e.index for e in episodes]),
@@ -244,7 +255,8 @@ class BatchDashCamEnv:
             "time": np.array([e.t / e.clip.fps for e in episodes], np.float32),
             "gt_fixation": gt.cpu().numpy(),
             "gt_fixation_action": fixation_to_action(gt, torch.stack([e.box for e in episodes])).cpu().numpy(),
-            "gt_fixation_mask": torch.stack([e.gt_mask[min(e.t + 1, e.length - 1)] for e in episodes]).cpu().numpy(),
+            "gt_fixation_mask": torch.stack([e.gt_mask[min(e.t + 1, e.length - 1)] for e in episodes]).cpu().numpy()
+            & supervised,
             "toa_time": np.array([e.toa / e.clip.fps if e.toa >= 0 else -1.0 for e in episodes], np.float32),
             "fixation_scale": self._fixation_scale(),
         }

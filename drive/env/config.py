@@ -60,6 +60,17 @@ class EnvConfig:
     positive clip whose accident comes 4 s in."""
     fixation_reward: bool = True
     """Add the fixation reward exp(-fixation_scale * d^2) where a ground-truth fixation exists."""
+    fixation_supervision: str = "dense"
+    """Which steps the fixation reward and the fixation loss (through ``info["gt_fixation_mask"]``) cover.
+    "dense": every step whose next frame has a ground-truth fixation (with synthetic data nearly every frame of
+    every clip, negatives included). "paper": only where the paper's indicator I[t > t_a] holds as well (its
+    sparse fixation reward r_F and the fixation term of J(phi_F)): t is the step (the reward's and the
+    transition's index, as in the earliness weight w_t), t_a the clip's accident step ``toa``, strictly after
+    it; negatives have no accident and get none. With toa = k, steps 0..k carry no fixation supervision and step
+    k + 1 is the first that does (its target is the fixation of frame k + 2, the next frame, as always). The
+    reference treats DADA-2000's non-zero fixations as the accident frames, so there the indicator largely
+    restates the data's own mask; on dense synthetic masks it is what makes the supervision sparse. The paper's
+    rows (experiment presets ``drive`` and ``ablation_*``) set "paper"."""
     fixation_scale: float = 10.0
     """Sharpness of the fixation reward; d is measured in coordinates normalised by the frame size."""
     anticipation_weight: float = 1.0

@@ -5,7 +5,8 @@ earliness weight ``w_t = (exp(max(0, toa - t)) - 1) / (exp(toa) - 1)`` (times in
 from the accident on; negatives earn a constant weight per correct step (the reference gives them 0 because its
 formula is 0 for toa < 0, and NaN for a positive with toa = 0; here w = 0 when toa = 0). The fixation reward is
 ``exp(-scale * d^2)`` with d the distance between the predicted fixation and the ground truth of the *next*
-frame in coordinates normalised by the frame size, and 0 where no ground truth exists.
+frame in coordinates normalised by the frame size, and 0 where no ground truth exists; with
+``fixation_supervision: paper`` also 0 unless the paper's indicator I[t > t_a] holds (:func:`fixation_indicator`).
 """
 
 from __future__ import annotations
@@ -43,3 +44,21 @@ def fixation_reward(fixation: torch.Tensor, target: torch.Tensor, valid: torch.T
     norm = torch.tensor([frame_size[1], frame_size[0]], dtype=fixation.dtype, device=fixation.device)
     d2 = (((fixation - target) / norm) ** 2).sum(dim=1)
     return torch.exp(-scale * d2) * valid.to(fixation.dtype)
+
+
+FIXATION_SUPERVISION = ("dense", "paper")
+
+
+def fixation_indicator(step: torch.Tensor, toa: torch.Tensor, label: torch.Tensor,
+                       supervision: str = "dense") -> torch.Tensor:
+    """(B,) bool: which steps may carry fixation supervision (reward and loss), before the ground truth's own mask.
+
+    "dense": every step. "paper": the paper's I[t > t_a]: positives (label 1 with toa >= 0) at steps strictly
+    after the accident step ``toa`` (``step`` and ``toa`` are step indices of the same clip, so the comparison is
+    exact); negatives never.
+    """
+    if supervision == "dense":
+        return torch.ones_like(step, dtype=torch.bool)
+    if supervision == "paper":
+        return (label == 1) & (toa >= 0) & (step > toa)
+    raise ValueError(f"fixation_supervision must be one of {FIXATION_SUPERVISION}, got {supervision!r}")

@@ -2,6 +2,20 @@
 
 The recurrent state stored with a transition is the one the policy saw *before* acting at s_t (the reference
 stored the state after the step, B5); it restarts from zeros in every slot whose clip ended.
+
+Two agent settings shape what is collected (both read from ``agent.config``, so the training loop passes nothing):
+
+* ``collect`` (:func:`drive.agent.config.collection_mode`): how the actions are chosen. "auto" samples the
+  tanh-Gaussian heads where their spread is learnt (SAC with its actor gradient), acts deterministically in the
+  critic-free variants (sl, sl_mlp) and adds small Gaussian noise to the deterministic action under the
+  detached actor: there the log-std heads never learn, and sampling them foveates at near-random points.
+* ``clip_end``: how a clip's last transition is flagged. The env ends a clip with ``truncated=True`` and, having
+  no next frame, gives the last state itself as the final observation. Bootstrapping through that self-loop
+  makes V(s_last) = r_last / (1 - gamma): with T = 24 steps and gamma = 0.99 the last reward weighs
+  gamma^23 / (1 - gamma) = 79.4 in V(s_0) against (1 - gamma^23) / (1 - gamma) = 20.6 for the 23 others
+  together. "terminal" (the default, as the reference) stores ``terminated=True, truncated=False`` there,
+  "no_bootstrap_last" ``terminated=True, truncated=True`` and "bootstrap" the env's flags
+  (``terminated=False, truncated=True``).
 """
 
 from __future__ import annotations
@@ -12,6 +26,7 @@ import numpy as np
 import torch
 
 from ..agent import ReplayBuffer
+from ..agent.config import collection_mode
 from ..env import BatchDashCamEnv
 
 
@@ -33,15 +48,45 @@ def start(env: BatchDashCamEnv, agent, seed: int | None = None) -> Rollout:
     return Rollout(obs, agent.initial_hidden(env.batch_size), info)
 
 
+def stored_flags(terminated: np.ndarray, truncated: np.ndarray, clip_end: str) -> tuple[np.ndarray, np.ndarray]:
+    """The (terminated, truncated) flags to store for the env's flags under ``clip_end`` (AgentConfig)."""
+    if clip_end == "bootstrap":
+        return terminated, truncated
+    if clip_end == "terminal":
+        return terminated | truncated, np.zeros_like(truncated)
+    if clip_end == "no_bootstrap_last":
+        return terminated | truncated, truncated
+    raise ValueError(f"clip_end must be 'terminal', 'no_bootstrap_last' or 'bootstrap', got {clip_end!r}")
+
+
+def choose_actions(agent, obs: np.ndarray, hidden, mode: str):
+    """Env actions for ``obs`` under a collection ``mode`` ("stochastic", "deterministic" or "noisy") and the
+    recurrent state to carry (the same in every mode: the cell reads the state, not the chosen action)."""
+    if mode not in ("stochastic", "deterministic", "noisy"):
+        raise ValueError(f"collection mode must be 'stochastic', 'deterministic' or 'noisy', got {mode!r}")
+    action, new_hidden = agent.act(obs, hidden, mode != "stochastic")
+    if mode == "noisy":
+        config = agent.config
+        scale = agent.action_scale.cpu().numpy()
+        bias = agent.action_bias.cpu().numpy()
+        noise = torch.randn(action.shape).numpy() * config.collect_noise  # seeded by seed_everything
+        action = np.clip(action + noise * scale, bias - scale, bias + scale).astype(np.float32)
+    return action, new_hidden
+
+
 def collect_step(env: BatchDashCamEnv, agent, buffer: ReplayBuffer, rollout: Rollout,
-                 deterministic: bool = False, random_actions: bool = False) -> tuple[Rollout, dict]:
+                 deterministic: bool | None = None, random_actions: bool = False) -> tuple[Rollout, dict]:
     """Act in every slot, step the env, store the B transitions; return the new rollout state and the step info.
 
-    ``random_actions`` explores uniformly (the warm-up before learning); the recurrent state still follows the
-    policy, so the stored states are those the policy would have carried.
+    The actions follow ``agent.config.collect`` unless ``deterministic`` is given (True: tanh(mean); False:
+    sampled). ``random_actions`` explores uniformly (the warm-up before learning); the recurrent state still
+    follows the policy, so the stored states are those the policy would have carried. The stored flags of a
+    clip's last transition follow ``agent.config.clip_end``; ``info["collect"]`` names the collection used.
     """
+    config = getattr(agent, "config", None)
+    mode = collection_mode(config) if deterministic is None else ("deterministic" if deterministic else "stochastic")
     seen = rollout.hidden  # the state the policy sees before acting
-    action, new_hidden = agent.act(rollout.obs, seen, deterministic)
+    action, new_hidden = choose_actions(agent, rollout.obs, seen, mode)
     if random_actions:
         action = (torch.rand(action.shape) * 2 - 1).numpy()  # seeded by seed_everything
     next_obs, reward, terminated, truncated, info = env.step(action)
@@ -50,9 +95,11 @@ def collect_step(env: BatchDashCamEnv, agent, buffer: ReplayBuffer, rollout: Rol
                              f"{info['step'].tolist()}")
     done = terminated | truncated
     final_obs = np.where(info["_final_obs"][:, None], info["final_obs"], next_obs)
+    stored_terminated, stored_truncated = stored_flags(terminated, truncated,
+                                                       getattr(config, "clip_end", "bootstrap"))
     transition = {
         "obs": rollout.obs, "action": action, "reward": reward, "next_obs": final_obs,
-        "terminated": terminated, "truncated": truncated,
+        "terminated": stored_terminated, "truncated": stored_truncated,
         "time": info["time"], "label": info["label"], "toa": info["toa_time"],
         "gt_fixation": info["gt_fixation_action"], "gt_fixation_mask": info["gt_fixation_mask"],
         "fixation_scale": info["fixation_scale"],
@@ -61,6 +108,7 @@ def collect_step(env: BatchDashCamEnv, agent, buffer: ReplayBuffer, rollout: Rol
         transition["hidden_h"], transition["hidden_c"] = seen
     buffer.add(transition)
     info["reward"] = reward  # the weighted reward, as stored for learning
+    info["collect"] = "random" if random_actions else mode
     if new_hidden is not None and done.any():  # new clips start from a zero recurrent state
         keep = torch.as_tensor(~done, device=new_hidden[0].device, dtype=new_hidden[0].dtype)[:, None]
         new_hidden = (new_hidden[0] * keep, new_hidden[1] * keep)
