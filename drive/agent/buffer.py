@@ -11,7 +11,7 @@ action              (N, action_dim)      float32   a_t, in action coordinates [-
 reward              (N,)                 float32   r_t
 next_obs            (N, obs_dim)         float32   s_{t+1}
 terminated          (N,)                 bool      the MDP ended (bootstrapping stops)
-truncated           (N,)                 bool      the clip ran out (a time limit: the critic still bootstraps)
+truncated           (N,)                 bool      a time limit: the critic still bootstraps through it
 hidden_h, hidden_c  (N, hidden_dim)      float32   recurrent state *before* acting on s_t (only hidden_dim > 0)
 time                (N,)                 float32   seconds since the clip's start
 label               (N,)                 int64     clip label: 1 accident, 0 normal, -1 unknown
@@ -29,8 +29,9 @@ Fixes relative to the reference ``replay_buffer.py``:
 * B5: ``hidden_h``/``hidden_c`` are the LSTM state the policy saw *before* acting on s_t (the reference stored
   the post-step state, so the actor update re-ran s_t from a state one step off). The state for s_{t+1} follows
   from it by running the recurrent cell on s_t, so it is not stored.
-* ``terminated`` is kept apart from ``truncated`` (the reference had one ``done``): the end of a clip is a
-  truncation, not an accident.
+* ``terminated`` is kept apart from ``truncated`` (the reference had one ``done``). How a clip's last
+  transition is stored is the agent's ``clip_end`` (``drive.training.rollout``): terminal by default, since the
+  env has no next frame to bootstrap from.
 """
 
 from __future__ import annotations
