@@ -5,10 +5,16 @@ learning-curve figure.
     python scripts/make_results_table.py multirun/bench/<stamp> [--speed outputs/benchmarks/speed.json]
 
 Every run's test score dump (test_scores.npz) is evaluated under the `corrected` and `drive2021` protocols;
-runs are grouped by their overrides without the seed, and each metric is given as mean ± the half-width of a
-95% t-interval over seeds. The `random` bound is scored with one seed per training seed; the `oracle` (score
-from the simulator's time to collision) is deterministic. All runs must share one test split. The learning
-curves are the validation metrics of every epoch. With --speed, the drive-bench table is included.
+runs are grouped by their overrides without the seed. Each cell is the point estimate (the mean over seeds of
+each run's metric on the whole test set) and the 95% percentile interval of a bootstrap over seeds x test
+videos (drive.evaluation.sweeps.hierarchical_bootstrap; --resamples, --bootstrap-seed, --videos), which stays
+inside the metric's range. "A beats B" is a paired bootstrap of the difference on the same test videos
+(drive.evaluation.sweeps.paired_bootstrap); the smallest difference the benchmark resolves is the median
+half-width of those paired intervals over every two configuration rows. The `random` bound is scored with one
+seed per training seed; the oracles (score from the simulator's ground truth) are deterministic, so their
+intervals come from the test videos alone. All runs must share one test split. The learning curves are the
+validation metrics of every epoch, with a percentile band over seeds. With --speed, the drive-bench table is
+included.
 """
 
 from __future__ import annotations
@@ -17,20 +23,34 @@ import argparse
 import json
 import os
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 
 from drive.data.video import atomic_write_text
-from drive.evaluation.report import evaluate_dump, load_dump
-from drive.evaluation.sweeps import interval, runs_by_configuration, summarize
+from drive.evaluation.report import BASELINES, baseline_scores, load_dump
+from drive.evaluation.sweeps import (
+    RunTables,
+    hierarchical_bootstrap,
+    paired_bootstrap,
+    resolution,
+    run_seed,
+    runs_by_configuration,
+    seed_band,
+)
 
 PROTOCOLS = ("corrected", "drive2021")
-COLUMNS = [  # (protocol, metric, header, unit scale)
-    ("corrected", "auc_video", "AUC video", 1), ("corrected", "ap", "AP", 1), ("corrected", "mtta", "mTTA s", 1),
-    ("corrected", "tta_r80", "TTA@R80 s", 1),
-    ("drive2021", "auc_video", "AUC video", 1), ("drive2021", "ap", "AP", 1), ("drive2021", "mtta", "mTTA s", 1),
+COLUMNS = [  # (protocol, metric, header)
+    ("corrected", "auc_video", "AUC video"), ("corrected", "tta_fpr10", "TTA@FPR10 s"),
+    ("corrected", "recall_fpr10", "recall@FPR10"), ("corrected", "ap", "AP"),
+    ("corrected", "mtta", "mTTA s, misses 0 s"), ("corrected", "tta_r80", "TTA@R80 s, misses 0 s"),
+    ("drive2021", "auc_video", "AUC video"), ("drive2021", "ap", "AP"),
+    ("drive2021", "mtta", "mTTA s, misses left out"),
 ]
+HEADLINE = (("auc_video", "video AUC", ""), ("tta_fpr10", "TTA@FPR10", " s"))  # (metric, name, unit)
+ORACLES = tuple(name for name in BASELINES if name.endswith("oracle"))  # scored where the dump has their truth
+TARGET_HALF_WIDTH = {"auc_video": 0.03, "tta_fpr10": 0.15}
 LABELS = {  # experiment override -> row label, in table order
     "experiment=drive": "DRIVE: sac_rae, dynamic fusion",
     "experiment=ablation_no_rae": "sac_mlp (no RAE encoder)",
@@ -42,8 +62,13 @@ LABELS = {  # experiment override -> row label, in table order
 DRIVE_ROW = "experiment=drive"
 
 
+def tables(dump: dict, seed: int | None = None) -> dict[str, RunTables]:
+    """{protocol: RunTables} of one scored test split."""
+    return {protocol: RunTables(dump, protocol, seed) for protocol in PROTOCOLS}
+
+
 def evaluate_runs(sweep: Path) -> tuple[dict, dict, dict]:
-    """({configuration: {protocol: [metrics per seed]}}, {configuration: [results.json per seed]}, first dump)."""
+    """({configuration: {protocol: [RunTables per seed]}}, {configuration: [results.json per seed]}, first dump)."""
     scored, summaries, reference = {}, {}, None
     for name, runs in runs_by_configuration(sweep).items():
         scored[name] = {p: [] for p in PROTOCOLS}
@@ -57,9 +82,8 @@ def evaluate_runs(sweep: Path) -> tuple[dict, dict, dict]:
                 reference = dump
             elif list(dump["video_ids"]) != list(reference["video_ids"]):
                 raise SystemExit(f"{dump_path}: another test split than the sweep's first run; rows would not compare")
-            metrics = evaluate_dump(dump, list(PROTOCOLS))["model"]
-            for protocol in PROTOCOLS:
-                scored[name][protocol].append(metrics[protocol])
+            for protocol, table in tables(dump, run_seed(run)).items():
+                scored[name][protocol].append(table)
             summaries[name].append(json.loads((run / "results.json").read_text()))
     return scored, summaries, reference
 
@@ -84,59 +108,104 @@ def distinct_overrides(groups: dict) -> dict:
 
 
 def bounds(dump: dict, seeds: int) -> dict:
-    """{"random": {protocol: [metrics per seed]}, "oracle": {protocol: [metrics]}} on the sweep's test split."""
+    """{"random": {protocol: [RunTables per seed]}, <oracle>: {protocol: [RunTables]}} on the sweep's test split;
+    an oracle is left out when the dump lacks the ground truth it reads (real data)."""
     out = {"random": {p: [] for p in PROTOCOLS}}
-    for seed in range(seeds):
-        result = evaluate_dump(dump, list(PROTOCOLS), ["random"], seed=seed)["random"]
-        for protocol in PROTOCOLS:
-            out["random"][protocol].append(result[protocol])
-    if "risk" in dump:
-        result = evaluate_dump(dump, list(PROTOCOLS), ["oracle"])["oracle"]
-        out["oracle"] = {p: [result[p]] for p in PROTOCOLS}
+    for seed in range(seeds):  # the random scores' seed is no training seed: never paired with one
+        for protocol, table in tables({**dump, "scores": baseline_scores("random", dump, seed)}).items():
+            out["random"][protocol].append(table)
+    for name in ORACLES:
+        try:
+            scores = baseline_scores(name, dump)
+        except ValueError:  # the dump does not carry what this oracle reads
+            continue
+        out[name] = {protocol: [table] for protocol, table in tables({**dump, "scores": scores}).items()}
     return out
+
+
+def intervals(rows: dict[str, dict], resamples: int, seed: int, videos: str) -> dict[str, dict]:
+    """{row: {protocol: {metric: hierarchical_bootstrap result}}}."""
+    return {name: {p: hierarchical_bootstrap(per_protocol[p], resamples, seed, videos) for p in PROTOCOLS}
+            for name, per_protocol in rows.items()}
 
 
 def cell(stats: dict | None) -> str:
     if stats is None:
         return ""
-    if stats["n"] == 1:
-        return f"{stats['mean']:.3f}"
-    return f"{stats['mean']:.3f} ± {stats['half_width']:.3f}"
+    return f"{stats['point']:.3f} [{stats['ci_low']:.3f}, {stats['ci_high']:.3f}]"
 
 
-def table(rows: dict[str, dict]) -> list[str]:
-    """Markdown rows: one per system, the COLUMNS as mean ± 95% half-width."""
-    head = " | ".join(f"{h} ({'c' if p == 'corrected' else 'd'})" for p, _, h, _ in COLUMNS)
+def table(rows: dict[str, dict], boot: dict[str, dict], labels: dict[str, str]) -> list[str]:
+    """Markdown rows: one per system, the COLUMNS as point estimate [95% bootstrap interval]."""
+    head = " | ".join(f"{h} ({'c' if p == 'corrected' else 'd'})" for p, _, h in COLUMNS)
     lines = [f"| system | seeds | {head} |", "|---|---|" + "---|" * len(COLUMNS)]
-    for label, per_protocol in rows.items():
-        stats = {p: summarize(per_protocol[p]) for p in PROTOCOLS}
-        n = max(s["n"] for s in stats["corrected"].values())
-        lines.append(f"| {label} | {n} | " + " | ".join(cell(stats[p].get(m)) for p, m, _, _ in COLUMNS) + " |")
+    for name, per_protocol in rows.items():
+        n = len(per_protocol["corrected"])
+        cells = " | ".join(cell(boot[name][p].get(m)) for p, m, _ in COLUMNS)
+        lines.append(f"| {labels[name]} | {n} | {cells} |")
     return lines
 
 
-def learning_curves(summaries: dict, path: Path) -> None:
-    """Validation video AUC and mTTA per epoch, mean over seeds with the 95% band, one line per configuration."""
+def comparisons(rows: dict[str, dict], reference: str, labels: dict[str, str], resamples: int, seed: int,
+                videos: str) -> tuple[list[str], dict[str, dict]]:
+    """The reference row against every other row: paired bootstrap of the headline metrics (corrected)."""
+    head = " | ".join(f"{name} difference | P(ahead)" for _, name, _ in HEADLINE)
+    lines = [f"| {labels[reference]} against | seeds paired | {head} |", "|---|---|" + "---|---|" * len(HEADLINE)]
+    results = {}
+    for name, per_protocol in rows.items():
+        if name == reference:
+            continue
+        result = paired_bootstrap(rows[reference]["corrected"], per_protocol["corrected"], resamples, seed, videos)
+        results[name] = result
+        cells = " | ".join(f"{result[m]['diff']:+.3f} [{result[m]['ci_low']:+.3f}, {result[m]['ci_high']:+.3f}] | "
+                           f"{result[m]['p_a_better']:.3f}" for m, _, _ in HEADLINE)
+        lines.append(f"| {labels[name]} | {'yes' if result['auc_video']['paired'] else 'no'} | {cells} |")
+    return lines, results
+
+
+def resolution_lines(configs: dict[str, dict], resamples: int, seed: int, videos: str) -> list[str]:
+    """The smallest headline differences the benchmark resolves, from the configuration rows."""
+    if len(configs) < 2:
+        return ["With a single configuration there is no pair of rows to state a resolution from."]
+    found = resolution({k: v["corrected"] for k, v in configs.items()}, resamples, seed, videos)
+    parts = [f"{name} **{found[m]['median']:.3f}{unit}** (pairs range {found[m]['min']:.3f}–{found[m]['max']:.3f}"
+             f"{unit})" for m, name, unit in HEADLINE]
+    pairs = found["auc_video"]["pairs"]
+    plural = "s" if pairs != 1 else ""
+    return [f"Smallest difference this benchmark resolves: {' and '.join(parts)}. This is the median, over the "
+            f"{pairs} pair{plural} of configuration rows, of the half-width of the 95% paired-bootstrap interval of "
+            "their difference (the same test videos for both, seeds paired where both rows ran the same ones): two "
+            "rows further apart than that typically have an interval clear of 0; closer ones are equal within the "
+            "benchmark's resolution."]
+
+
+def learning_curves(summaries: dict, path: Path, resamples: int = 1000, seed: int = 0) -> None:
+    """Validation video AUC and TTA@FPR10 (mTTA for runs that did not log it) per epoch: the mean over seeds and
+    a 95% percentile band of that mean over seed resamples (inside [0, 1] for AUC), one line per configuration."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    runs_all = [r for runs in summaries.values() for r in runs]
+    lead = "tta_fpr10" if all("tta_fpr10" in h["val"] for r in runs_all for h in r["history"]) else "mtta"
     figure, axes = plt.subplots(1, 2, figsize=(12, 4.2))
     for name, runs in summaries.items():
-        for ax, metric in zip(axes, ("auc_video", "mtta"), strict=True):
+        for ax, metric in zip(axes, ("auc_video", lead), strict=True):
             epochs = min(len(r["history"]) for r in runs)
             values = np.array([[h["val"].get(metric, np.nan) for h in r["history"][:epochs]] for r in runs])
-            stats = [interval(values[:, e]) for e in range(epochs)]
             x = np.arange(1, epochs + 1)
-            mean = np.array([s["mean"] for s in stats])
-            half = np.nan_to_num(np.array([s["half_width"] for s in stats]))
-            ax.plot(x, mean, marker="o", label=LABELS.get(name, name))
-            ax.fill_between(x, mean - half, mean + half, alpha=0.15)
+            low, high = seed_band(values, resamples, seed)
+            ax.plot(x, np.nanmean(values, axis=0), marker="o", label=LABELS.get(name, name))
+            ax.fill_between(x, low, high, alpha=0.15)
     for ax in axes:
         ax.xaxis.get_major_locator().set_params(integer=True)
-    axes[0].set(xlabel="epoch", ylabel="validation AUC (videos)", title="validation AUC, corrected protocol")
-    axes[1].set(xlabel="epoch", ylabel="validation mTTA (s)", title="validation mTTA, corrected protocol")
+    axes[0].set(xlabel="epoch", ylabel="validation AUC (videos)", title="validation AUC, corrected protocol",
+                ylim=(0, 1))
+    if lead == "tta_fpr10":
+        axes[1].set(xlabel="epoch", ylabel="validation TTA@FPR10 (s)", title="validation TTA@FPR10, corrected")
+    else:
+        axes[1].set(xlabel="epoch", ylabel="validation mTTA (s)", title="validation mTTA, corrected protocol")
     axes[0].legend(fontsize=7, loc="lower right")
     figure.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -146,28 +215,32 @@ def learning_curves(summaries: dict, path: Path) -> None:
     os.replace(tmp, path)
 
 
-def targets(rows: dict) -> list[str]:
-    """The issue's learning targets, checked against the measured rows."""
+def targets(rows: dict, boot: dict, configs: list[str], resamples: int, seed: int, videos: str) -> list[str]:
+    """The learning targets, checked against the measured rows."""
     if DRIVE_ROW not in rows:
         return []
-    drive = {p: summarize(rows[DRIVE_ROW][p]) for p in PROTOCOLS}
-    random = {p: summarize(rows["random"][p]) for p in PROTOCOLS}
+    drive = boot[DRIVE_ROW]
     auc = drive["corrected"]["auc_video"]
-    lines = [f"- test video AUC (corrected) of DRIVE ≥ 0.90: **{auc['mean']:.3f} ± {auc['half_width']:.3f}** — "
-             f"{'met' if auc['mean'] >= 0.90 else 'not met'}."]
+    lines = [f"- test video AUC (corrected) of DRIVE ≥ 0.90: **{cell(auc)}** — "
+             f"{'met' if auc['point'] >= 0.90 else 'not met'}."]
     if "oracle" in rows:
-        oracle = summarize(rows["oracle"]["corrected"])["mtta"]["mean"]
-        mtta = drive["corrected"]["mtta"]["mean"]
+        oracle = boot["oracle"]["corrected"]["mtta"]["point"]
+        mtta = drive["corrected"]["mtta"]["point"]
         share = mtta / oracle if oracle > 0 else float("nan")
         lines.append(f"- mTTA (corrected) ≥ 70% of the oracle's: DRIVE {mtta:.2f} s, oracle {oracle:.2f} s, "
                      f"**{100 * share:.0f}%** — {'met' if share >= 0.70 else 'not met'}.")
     for protocol in PROTOCOLS:
-        ours, chance = drive[protocol]["auc_video"], random[protocol]["auc_video"]
-        margin = ours["mean"] - chance["mean"]
-        needed = ours["half_width"] + chance["half_width"]
-        lines.append(f"- DRIVE ahead of random ({protocol}, video AUC) by more than the intervals: margin "
-                     f"{margin:.3f} against {needed:.3f} (sum of the two half-widths) — "
-                     f"{'met' if margin > needed else 'not met'}.")
+        result = paired_bootstrap(rows[DRIVE_ROW][protocol], rows["random"][protocol], resamples, seed,
+                                  videos)["auc_video"]
+        lines.append(f"- DRIVE ahead of random ({protocol}, video AUC) beyond the paired interval: difference "
+                     f"{result['diff']:+.3f} [{result['ci_low']:+.3f}, {result['ci_high']:+.3f}], P(ahead) "
+                     f"{result['p_a_better']:.3f} — {'met' if result['ci_low'] > 0 else 'not met'}.")
+    for metric, name, unit in HEADLINE:
+        widest = max(configs, key=lambda k: boot[k]["corrected"][metric]["half_width"])
+        width = boot[widest]["corrected"][metric]["half_width"]
+        goal = TARGET_HALF_WIDTH[metric]
+        lines.append(f"- interval half-width ≤ {goal:g}{unit} {name} in every configuration row: widest "
+                     f"{width:.3f}{unit} ({LABELS.get(widest, widest)}) — {'met' if width <= goal else 'not met'}.")
     return lines
 
 
@@ -191,6 +264,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--figure", type=Path, default=None, help="default: <out folder>/results_curves.png")
     parser.add_argument("--command", default=None, help="the sweep command to print (default: configs/bench.yaml's)")
     parser.add_argument("--note", default=None, help="a paragraph to add under the commands (e.g. about versions)")
+    parser.add_argument("--resamples", type=int, default=1000, help="bootstrap resamples (default 1000)")
+    parser.add_argument("--bootstrap-seed", type=int, default=0, help="seed of the bootstrap draws (default 0)")
+    parser.add_argument("--videos", choices=("shared", "per_seed"), default="shared",
+                        help="one test-video draw per resample for every seed (default), or one per drawn seed")
     args = parser.parse_args(argv)
     scored, summaries, reference = evaluate_runs(args.sweep_dir)
     if not scored:
@@ -199,23 +276,53 @@ def main(argv: list[str] | None = None) -> int:
     scored, summaries = distinct_overrides(scored), distinct_overrides(summaries)
     order = [k for k in LABELS if k in scored] + sorted(k for k in scored if k not in LABELS)
     seeds = max(len(v["corrected"]) for v in scored.values())
-    rows = {name: scored[name] for name in order} | bounds(reference, seeds)
-    labelled = {LABELS.get(k, k) if k not in ("random", "oracle") else f"bound: {k}": v for k, v in rows.items()}
+    configs = {name: scored[name] for name in order}
+    rows = configs | bounds(reference, seeds)
+    labels = {k: LABELS.get(k, k) if k in configs else f"bound: {k}" for k in rows}
+    started = time.perf_counter()
+    draws = (args.resamples, args.bootstrap_seed, args.videos)
+    boot = intervals(rows, *draws)
+    reference_row = DRIVE_ROW if DRIVE_ROW in configs else order[0]
+    versus, _ = comparisons(rows, reference_row, labels, *draws)
+    resolved = resolution_lines(configs, *draws)
+    goals = targets(rows, boot, list(configs), *draws)
+    took = time.perf_counter() - started
     figure = args.figure or args.out.parent / "results_curves.png"
-    learning_curves({k: summaries[k] for k in order}, figure)
+    learning_curves({k: summaries[k] for k in order}, figure, args.resamples, args.bootstrap_seed)
     n_test, n_pos = len(reference["labels"]), int(np.sum(reference["labels"]))
     sweep_command = args.command or "OMP_NUM_THREADS=1 drive-train --config-name bench -m hydra/launcher=local_parallel"
+    videos_note = ("one draw of the test videos per resample, shared by every drawn seed (the runs share the test "
+                   "set, so its sampling error does not average out over seeds)" if args.videos == "shared" else
+                   "a draw of the test videos for each drawn seed")
     lines = [
         "# Results", "",
         "## Learning benchmark (synthetic `bench` preset)", "",
         f"Held-out test split: {n_test} clips ({n_pos} accidents), scored once per run with the checkpoint chosen "
-        "on validation. Cells are mean ± half-width of the 95% t-interval over seeds; (c) is the `corrected` "
-        "protocol, (d) `drive2021` (see `drive.evaluation.protocols.describe`). `random` is uniform scores (one "
-        "seed per training seed), `oracle` scores exp(-time to collision / 1 s) from the simulator.", "",
-        *table(labelled), "",
+        "on validation. Cells are the point estimate (the mean over seeds of each run's metric on the whole test "
+        "split) and [the 95% percentile interval] of a bootstrap over seeds × test videos "
+        f"({args.resamples} resamples, seed {args.bootstrap_seed}: seeds drawn with replacement, {videos_note}, "
+        "stratified by label, every metric recomputed from the score dumps; "
+        "`drive.evaluation.sweeps.hierarchical_bootstrap`), so an interval stays inside the metric's range. "
+        "(c) is the `corrected` protocol, (d) `drive2021` (see `drive.evaluation.protocols.describe`). "
+        "TTA@FPR10 is the mean lead time over all positives (a miss counts 0 s) at the lowest threshold at which "
+        "at most 10% of the negative clips ever alarm, recall@FPR10 the share of positives detected there; mTTA "
+        "and TTA@R80 (c) also count a missed positive as 0 s, while mTTA (d) leaves out the positives that never "
+        "reach 0.5 (and counts a late alarm as 0 s). `random` is uniform scores (one seed per training "
+        "seed); the oracles score from the simulator's ground truth (`oracle`: exp(-time to collision / 1 s); "
+        "see `drive.evaluation.report`).", "",
+        *table(rows, boot, labels), "",
         *([f"Every run: `{' '.join(common)}`.", ""] if common else []),
+        f"### {labels[reference_row]} against every row (paired bootstrap)", "",
+        "Difference of the row named first minus the row of the line (corrected protocol), [its 95% interval], "
+        "and P(ahead), the share of resamples in which the first row is strictly ahead (a tie counts for "
+        "neither; `paired_bootstrap`: the same "
+        "test videos for both in every resample, seeds paired when both ran the same ones).", "",
+        *versus, "",
+        *resolved, "",
         f"![learning curves]({os.path.relpath(figure, args.out.parent)})", "",
-        "### Targets", "", *targets(rows), "",
+        "Bands: 95% percentile interval of the mean over seeds (seeds resampled), so an AUC band stays in [0, 1].",
+        "",
+        "### Targets", "", *goals, "",
         "### How to regenerate", "",
         "```bash",
         "drive-synth synth=bench workers=2                      # the data (also made on first use)",
@@ -238,7 +345,7 @@ def main(argv: list[str] | None = None) -> int:
                       "`drive-bench --device cuda` makes the same table on one.", ""]
     atomic_write_text(args.out, "\n".join(lines))
     print("\n".join(lines))
-    print(f"written to {args.out} and {figure}")
+    print(f"written to {args.out} and {figure} (bootstrap: {took:.1f} s)")
     return 0
 
 

@@ -47,6 +47,9 @@ NaN). Keys (which protocol reports which is in each protocol's definition):
 ``auc_frame``             ROC AUC over frames, each frame labelled with its video's label
 ``mtta``                  mean time to accident, seconds
 ``tta_r80``               time to accident at 80% recall, seconds
+``tta_fpr10``             mean lead time at a 10% false-alarm rate over negative clips, seconds (``corrected``;
+                          the suffix follows its ``fpr`` option: ``fpr=0.05`` gives ``tta_fpr5``)
+``recall_fpr10``          recall at that operating point (``corrected``)
 ``p_at_r80``              precision at 80% recall
 ``tta05``                 time to accident at threshold 0.5, seconds (``corrected``)
 ``p05``, ``r05``          precision and recall at threshold 0.5
@@ -283,6 +286,11 @@ def _resolve_options(protocol: str, options: dict[str, Any]) -> dict[str, Any]:
         ts = opts["total_seconds"]
         if isinstance(ts, bool) or not isinstance(ts, (int, float)) or not (math.isfinite(ts) and ts > 0):
             raise ValueError(f"total_seconds must be a positive number, got {ts!r}")
+    if "fpr" in opts:
+        fpr = opts["fpr"]
+        if isinstance(fpr, bool) or not isinstance(fpr, (int, float)) or not 0 < fpr < 1:
+            raise ValueError(f"fpr must be a number in (0, 1) (a fraction of the negative clips), got {fpr!r}")
+        opts["fpr"] = float(fpr)
     if "n_frames" in opts:
         nf = opts["n_frames"]
         if isinstance(nf, bool) or not isinstance(nf, (int, np.integer)) or nf < 1:
@@ -362,6 +370,11 @@ def _reference_curve(
     return _ReferenceCurve(recall=gr, precision=gp, time=gt, ap=ap)
 
 
+def fpr_suffix(fpr: float) -> str:
+    """The key suffix of a false-alarm rate, in percent: 0.1 -> ``"10"``, 0.05 -> ``"5"``, 0.025 -> ``"2_5"``."""
+    return format(round(100.0 * float(fpr), 8), ".10g").replace(".", "_")  # 100 * 0.07 = 7.000000000000001
+
+
 def _nearest_to_r80(recall: np.ndarray) -> int:
     """Index of the recall nearest 0.8 (``argmin |R - 0.8|``, the first one on a tie), as UString and DSA-RNN."""
     return int(np.argmin(np.abs(recall - _R80)))
@@ -404,7 +417,11 @@ def _drive_frame_pr(pos_frames: np.ndarray, neg_frames: np.ndarray, thresholds: 
     """``compute_metrics_noTime``: frame-level precision and recall; undefined values stay 0."""
     tp = _count_at_least(pos_frames, thresholds).astype(np.float64)
     fp = _count_at_least(neg_frames, thresholds).astype(np.float64)
-    fn = pos_frames.size - tp
+    return _drive_pr_from_counts(tp, fp, pos_frames.size - tp)
+
+
+def _drive_pr_from_counts(tp: np.ndarray, fp: np.ndarray, fn: np.ndarray) -> tuple:
+    """Precision and recall from frame counts (arrays of any shape), the reference's undefined values left 0."""
     defined = tp + fp > 0  # B22: when TP + FP == 0 the loop `continue`s, so recall is left 0 as well
     precision = np.where(defined, tp / np.where(defined, tp + fp, 1.0), 0.0)
     has_pos = tp + fn > 0
@@ -596,14 +613,15 @@ def _corrected(data: _Clips, opts: dict[str, Any]) -> Metrics:
 
     # Sweep: every distinct score > 0 of the scored frames is a threshold (alarm iff score >= th; 0 never alarms).
     thresholds = np.unique(frame_scores[frame_scores > 0])
-    mtta = tta_r80 = p_at_r80 = 0.0
+    neg_video = np.sort(video[~pos])  # a negative alarms at th iff its maximum is >= th
+    mtta = tta_r80 = p_at_r80 = tta_fpr = recall_fpr = 0.0
     if thresholds.size:
         detected, lead = lead_times(thresholds)
         n_det = detected.sum(axis=0)
         recall = n_det / n_pos
         tta = lead.sum(axis=0) / n_pos  # mean over ALL positives, misses counting 0
-        neg_video = np.sort(video[~pos])
-        precision = n_det / (n_det + _count_at_least(neg_video, thresholds))  # > 0: th is some frame's score
+        n_false = _count_at_least(neg_video, thresholds)
+        precision = n_det / (n_det + n_false)  # > 0: th is some frame's score
         levels = np.unique(recall[recall > 0])
         if levels.size:
             best = np.array([tta[recall == r].max() for r in levels])  # best lead time at each recall level
@@ -613,16 +631,24 @@ def _corrected(data: _Clips, opts: dict[str, Any]) -> Metrics:
         reach = recall >= _R80
         if np.any(reach):
             p_at_r80 = float(precision[reach].max())
+        # The false-alarm rate falls as th rises: the first admissible threshold is the lowest. None admissible
+        # (the top scores belong to too many negatives): only th = +inf remains, where nothing alarms.
+        admissible = np.flatnonzero(n_false / neg_video.size <= opts["fpr"])
+        if admissible.size:
+            tta_fpr, recall_fpr = float(tta[admissible[0]]), float(recall[admissible[0]])
 
     det05, lead05 = lead_times(np.array([0.5]))
     alarm05 = video >= 0.5
     tp05 = int(np.sum(alarm05 & pos))
     n_alarm05 = int(np.sum(alarm05))
+    suffix = fpr_suffix(opts["fpr"])
     out.update(
         {
             "mtta": mtta,
             "tta_r80": tta_r80,
             "p_at_r80": p_at_r80,
+            f"tta_fpr{suffix}": tta_fpr,
+            f"recall_fpr{suffix}": recall_fpr,
             "tta05": float(lead05.sum() / n_pos),
             "p05": tp05 / n_alarm05 if n_alarm05 else 0.0,
             "r05": tp05 / n_pos,
@@ -644,7 +670,7 @@ _IMPLS: dict[str, Callable[[_Clips, dict[str, Any]], Metrics]] = {
 }
 
 _OPTIONS: dict[str, dict[str, Any]] = {
-    "corrected": {},
+    "corrected": {"fpr": 0.1},
     "drive2021": {},
     "ustring2020": {"threshold_step": 0.001, "total_seconds": None},
     "dsa2016": {"n_frames": 90, "total_seconds": 5.0},
@@ -703,8 +729,8 @@ def evaluate(
         gt_fixation_mask: optional (N, T) bool (or per-clip (T_i,)), True where the ground truth is valid.
         bootstrap: number B of bootstrap resamples of the videos (0: none).
         seed: seed of ``numpy.random.default_rng`` for the resamples.
-        **options: protocol options (``ustring2020``: ``threshold_step``, ``total_seconds``; ``dsa2016``:
-            ``n_frames``, ``total_seconds``); any other name raises ``ValueError``.
+        **options: protocol options (``corrected``: ``fpr``; ``ustring2020``: ``threshold_step``,
+            ``total_seconds``; ``dsa2016``: ``n_frames``, ``total_seconds``); any other name raises ``ValueError``.
 
     Returns:
         A flat, JSON-serialisable dict (no NaN): ``protocol``, ``n_videos``, ``n_positives`` and the protocol's
@@ -768,10 +794,23 @@ corrected = _protocol_function(
       (detected + negatives with an alarm); TTA(th) = mean lead time over **all** positives (misses count 0).
     * ``mtta``: the mean, over the distinct recall levels r > 0 reached by the sweep, of the largest TTA(th) among
       the thresholds with recall r. This is the field's average over unique recalls (UString), in real seconds,
-      with every group (the last included) taking its best point. 0 when no threshold detects a positive.
+      with every group (the last included) taking its best point. Each TTA(th) is a mean over all positives in
+      which a positive missed at th counts 0 s, so misses count 0 s in ``mtta`` too (at every recall level
+      below 1 some positives are misses). 0 when no threshold detects a positive.
     * ``tta_r80``: TTA at recall 0.8, linearly interpolated on the points (0, 0) (never alarm) and (r, best TTA at
-      r). Because TTA counts misses as 0, the interpolation is the expected lead time of the randomised mix of the
-      two neighbouring operating points. 0 when no threshold reaches recall 0.8.
+      r). TTA counts misses as 0 s (at recall 0.8 a fifth of the positives are misses contributing 0 s), so the
+      interpolation is the expected lead time of the randomised mix of the two neighbouring operating points. 0
+      when no threshold reaches recall 0.8.
+    * ``tta_fpr10``, ``recall_fpr10``: lead time at a fixed false-alarm rate. A negative clip alarms at th when
+      any of its frames is >= th (its video score is >= th); FPR(th) = alarming negatives / negatives, which
+      does not increase with th. The candidate thresholds are those of the sweep plus +inf (where nothing alarms
+      and FPR = 0, so one is always admissible); the operating point is the **lowest** candidate with
+      FPR(th) <= 0.1 (a threshold of 0, where every negative alarms, is never admissible). There, ``tta_fpr10``
+      = TTA(th), the mean lead time over **all** positives with misses (no pre-accident frame >= th) counting
+      0 s, and ``recall_fpr10`` = recall(th). Both are 0 when only +inf is admissible. The option ``fpr``
+      (default 0.1, in (0, 1)) sets the rate, and the key suffix is its percentage: ``fpr=0.05`` reports
+      ``tta_fpr5`` and ``recall_fpr5``, ``fpr=0.025`` ``tta_fpr2_5``. With fewer than 1 / fpr negatives the
+      rate admits no false alarm at all.
     * ``p_at_r80``: the largest precision(th) among the thresholds with recall >= 0.8 (interpolated precision);
       0 when none reaches it.
     * ``tta05``: TTA at threshold 0.5 (mean over all positives, misses 0).
@@ -781,8 +820,9 @@ corrected = _protocol_function(
       where ``gt_fixation_mask`` is True, or, without a mask, where the ground truth is not (0, 0); videos with no
       valid frame are skipped; the mean over videos. ``n_fixation_videos`` counts the videos used.
 
-    Caveat: like every threshold-averaged mTTA, ``mtta`` rewards alarming early at low thresholds; read it with
-    ``ap`` and ``p_at_r80``. No options.
+    Caveat: like every threshold-averaged mTTA, ``mtta`` rewards alarming early at low thresholds (uniform random
+    scores get a long one); read it with ``ap`` and ``p_at_r80``, or read ``tta_fpr10``, which fixes the false
+    alarms first. Option: ``fpr`` (default 0.1).
     """,
 )
 

@@ -22,8 +22,29 @@ def script():
     return module
 
 
-def fake_run(folder: Path, overrides: list[str], separable: bool, seed: int, ids=("a", "b", "c", "d")) -> None:
-    """A finished run: overrides, results.json with a 2-epoch history, and a test dump of 4 clips (toa 6)."""
+def noisy_played(n: int, seed: int, shift: float = 0.0, video_seed: int = 0) -> dict:
+    """A test split of n clips (half accidents, 10 steps at fps 2, toa 8) scored by a noisy model: accidents drift
+    up towards the crash by ``shift`` + 0.3, normal clips stay around 0.3. Each clip has a difficulty (a level
+    every model shares) and its risk (so the oracle), both from ``video_seed``; the model's own noise comes from
+    ``seed``: one test set, one model per seed."""
+    rng, videos = np.random.default_rng(seed), np.random.default_rng(video_seed)
+    labels = np.r_[np.ones(n // 2, int), np.zeros(n - n // 2, int)]
+    ramp = np.linspace(0.0, 1.0, 10)
+    difficulty = 0.1 * videos.standard_normal(n)
+    base = 0.3 + difficulty[:, None] + 0.08 * rng.standard_normal((n, 10))
+    scores = np.clip(base + labels[:, None] * (shift + 0.3 * ramp), 0.0, 1.0)
+    onsets = videos.integers(2, 8, n)
+    risk = [np.where(np.arange(10) >= k, (8 - np.arange(10)).clip(0) / 2.0, np.inf) if y else np.full(10, np.inf)
+            for k, y in zip(onsets, labels, strict=True)]
+    return {"scores": list(scores), "labels": labels, "toas": np.where(labels == 1, 8, -1), "fps": np.full(n, 2.0),
+            "video_ids": [f"v{i:03d}" for i in range(n)], "fixations": [np.zeros((10, 2))] * n,
+            "gt_fixations": [np.zeros((10, 2))] * n, "gt_fixation_mask": [np.ones(10, bool)] * n, "risk": risk}
+
+
+def fake_run(folder: Path, overrides: list[str], separable: bool, seed: int, ids=("a", "b", "c", "d"),
+             played: dict | None = None) -> None:
+    """A finished run: overrides, results.json with a 2-epoch history, and a test dump, by default of 4 clips
+    (toa 6); ``played`` replaces that dump (e.g. :func:`noisy_played`)."""
     (folder / ".hydra").mkdir(parents=True)
     (folder / ".hydra" / "overrides.yaml").write_text("".join(f"- {o}\n" for o in overrides))
     rng = np.random.default_rng(seed)
@@ -33,9 +54,10 @@ def fake_run(folder: Path, overrides: list[str], separable: bool, seed: int, ids
     else:  # inverted: normal clips score higher than accidents, video AUC 0
         scores = [np.full(8, 0.05), np.full(8, 0.06), rise, rise + 0.01 * rng.random(8)]
     risk = [np.array([9, 8, 6, 4, 3, 2, 1, 0.0])] * 2 + [np.full(8, np.inf)] * 2
-    played = {"scores": scores, "labels": np.array([1, 1, 0, 0]), "toas": np.array([6, 6, -1, -1]),
-              "fps": np.full(4, 2.0), "video_ids": list(ids), "fixations": [np.zeros((8, 2))] * 4,
-              "gt_fixations": [np.zeros((8, 2))] * 4, "gt_fixation_mask": [np.ones(8, bool)] * 4, "risk": risk}
+    if played is None:
+        played = {"scores": scores, "labels": np.array([1, 1, 0, 0]), "toas": np.array([6, 6, -1, -1]),
+                  "fps": np.full(4, 2.0), "video_ids": list(ids), "fixations": [np.zeros((8, 2))] * 4,
+                  "gt_fixations": [np.zeros((8, 2))] * 4, "gt_fixation_mask": [np.ones(8, bool)] * 4, "risk": risk}
     save_scores(folder / "test_scores.npz", played)
     history = [{"epoch": e, "val": {"auc_video": 0.5 + 0.2 * e * separable, "mtta": 0.5 * e}} for e in (1, 2)]
     summary = {"test": {"auc_video": float(separable)}, "val": history[-1]["val"], "history": history,
@@ -45,11 +67,15 @@ def fake_run(folder: Path, overrides: list[str], separable: bool, seed: int, ids
     (folder / "results.json").write_text(json.dumps(summary))
 
 
-def fake_sweep(root: Path) -> Path:
+def fake_sweep(root: Path, seeds: int = 3, shifts: dict[str, float] | None = None, n: int = 60) -> Path:
+    """Two configurations x ``seeds`` runs. By default the 4-clip dumps (DRIVE separable, SL inverted); with
+    ``shifts`` ({experiment: shift}) :func:`noisy_played` dumps of ``n`` clips, one model seed per run."""
     job = 0
-    for seed in range(3):
-        for experiment, separable in (("drive", True), ("ablation_sl", False)):
-            fake_run(root / str(job), [f"seed={seed}", f"experiment={experiment}", "train.epochs=2"], separable, seed)
+    for seed in range(seeds):
+        for experiment, separable in (shifts or {"drive": True, "ablation_sl": False}).items():
+            played = None if shifts is None else noisy_played(n, 100 * job + 7, shift=separable)
+            fake_run(root / str(job), [f"seed={seed}", f"experiment={experiment}", "train.epochs=2"],
+                     bool(separable), seed, played=played)
             job += 1
     return root
 
@@ -83,14 +109,24 @@ def test_results_table_from_a_sweep(tmp_path):
     text = out.read_text()
     assert "| env step / saliency forward | 1.25 |" in text and "No GPU was available" in text
     assert "\nA note.\n" in text
-    rows = {line.split(" | ")[0].lstrip("| "): line for line in text.splitlines() if line.startswith("| ")}
+    rows = {}  # the first line of each name: the results table comes before the paired comparisons
+    for line in text.splitlines():
+        if line.startswith("| "):
+            rows.setdefault(line.split(" | ")[0].lstrip("| "), line)
     drive, sl = rows["DRIVE: sac_rae, dynamic fusion"], rows["sl (supervised losses only)"]
-    assert drive.startswith("| DRIVE: sac_rae, dynamic fusion | 3 | 1.000 ± 0.000 |")
-    assert sl.startswith("| sl (supervised losses only) | 3 | 0.000 ± 0.000 |")
-    assert rows["bound: oracle"].split(" | ")[1:3] == ["1", "1.000"]  # deterministic: one value, no interval
+    # Cells: point [95% interval]. DRIVE's accidents score 0.1 from step 0 while the negatives stay below 0.06, so
+    # at FPR 10% (no negative may alarm) both accidents alarm at step 0: (6 - 0) / 2 = 3 s, whatever the resample.
+    assert drive.startswith("| DRIVE: sac_rae, dynamic fusion | 3 | 1.000 [1.000, 1.000] | 3.000 [3.000, 3.000] |")
+    assert sl.startswith("| sl (supervised losses only) | 3 | 0.000 [0.000, 0.000] | 0.000 [0.000, 0.000] |")
+    assert rows["bound: oracle"].split(" | ")[1:3] == ["1", "1.000 [1.000, 1.000]"]  # one run: videos only
     assert rows["bound: random"].split(" | ")[1] == "3"
+    head = rows["system"].split(" | ")
+    assert head[2:4] == ["AUC video (c)", "TTA@FPR10 s (c)"]  # the lead-time headline beside the AUC
+    assert "mTTA s, misses 0 s (c)" in head and "TTA@R80 s, misses 0 s (c)" in head
     assert "Every run: `train.epochs=2`." in text  # shared overrides are stated once, not in each row
-    assert "DRIVE ≥ 0.90: **1.000 ± 0.000** — met" in text
+    assert "DRIVE ≥ 0.90: **1.000 [1.000, 1.000]** — met" in text
+    assert "| sl (supervised losses only) | yes | +1.000 [+1.000, +1.000] | 1.000 | +3.000 [+3.000, +3.000] |" in text
+    assert "Smallest difference this benchmark resolves: video AUC **0.000**" in text
     assert "Test CPU, 2 cores, 1 torch threads per run, CPU only" in text and "6 runs, 1.0 min each" in text
     assert (out.parent / "results_curves.png").stat().st_size > 10_000
 
