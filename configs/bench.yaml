@@ -15,7 +15,7 @@ saliency:
   checkpoint: outputs/bench/saliency/checkpoints/best.pt
 
 env:
-  cache_memory_mb: 2048   # every training and validation clip's bottom-up maps (about 1.3 GB) stay cached
+  cache_memory_mb: 8192   # every training and validation clip's bottom-up maps: 1,150 clips x 48 steps x ~140 KB
 
 train:
   epochs: 3

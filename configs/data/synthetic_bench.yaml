@@ -1,4 +1,4 @@
-# The synthetic `bench` preset (a few hundred clips) in the DADA-2000-small layout, generated on first use.
+# The synthetic `bench` preset (1,450 clips of 8 s) in the DADA-2000-small layout, generated on first use.
 root: data/synthetic/bench/dada_small
 format: dada_small
 train_split: training

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from ..evaluation.protocols import PROTOCOLS
-from ..evaluation.report import BASELINES, evaluate_dump, load_dump, markdown, plots, write_report
+from ..evaluation.report import BASELINES, NEEDS, evaluate_dump, load_dump, markdown, plots, write_report
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -26,20 +26,22 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if (args.dump is None) == (args.checkpoint is None):
         parser.error("give either a score dump or --checkpoint")
-    asked_oracle = args.baselines is not None and "oracle" in args.baselines
+    asked = [] if args.baselines is None else [name for name in args.baselines if name in NEEDS]
     args.baselines = list(BASELINES) if args.baselines is None else args.baselines
     if args.checkpoint:
         from ..training.predict import score_split
 
-        if asked_oracle and (problem := _oracle_preflight(args.checkpoint, args.split)):
+        if asked and (problem := _oracle_preflight(args.checkpoint, args.split, asked)):
             print(f"error: {problem}", file=sys.stderr)
             return 2
         base = Path(args.out) if args.out else Path(args.checkpoint).parent.parent / f"eval_{args.split}"
         args.dump = score_split(args.checkpoint, args.split, base / "scores.npz")
     dump = load_dump(args.dump)
-    if asked_oracle and "risk" not in dump:
-        print(f"error: {args.dump}: the oracle baseline needs the dump's risk signal, which it does not hold "
-              "(only synthetic data has one)", file=sys.stderr)
+    missing = [f"{name} needs the dump's {', '.join(k for k in NEEDS[name] if k not in dump)}" for name in asked
+               if not all(k in dump for k in NEEDS[name])]
+    if missing:
+        print(f"error: {args.dump}: {'; '.join(missing)}, which it does not hold (only synthetic data has them)",
+              file=sys.stderr)
         return 2
     out = Path(args.out) if args.out else Path(args.dump).parent / "eval"
     results = evaluate_dump(dump, args.protocols, args.baselines, args.bootstrap, args.seed)
@@ -50,14 +52,15 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _oracle_preflight(checkpoint: str, split: str) -> str | None:
-    """Why the oracle cannot score ``split`` of the checkpoint's data, found from the lists alone (or None)."""
+def _oracle_preflight(checkpoint: str, split: str, names: list[str]) -> str | None:
+    """Why the privileged baselines ``names`` cannot score ``split`` of the checkpoint's data, found before any
+    clip is played (or None)."""
     from ..training.checkpoints import load_checkpoint
-    from ..training.preflight import risk_problems
+    from ..training.preflight import oracle_problems
     from ..training.saliency import DataConfig
 
-    problems = risk_problems(DataConfig(**load_checkpoint(checkpoint, kind="agent")["config"]["data"]), split)
-    return "; ".join(problems) or None
+    data = DataConfig(**load_checkpoint(checkpoint, kind="agent")["config"]["data"])
+    return "; ".join(oracle_problems(data, split, names)) or None
 
 
 if __name__ == "__main__":

@@ -37,6 +37,15 @@ class ClipRecord:
         """Index into the sampled frames of the last sampled frame at or before the accident frame."""
         return None if self.toa is None else (self.toa - self.start) // interval
 
+    def sampled_event(self, frame: int, interval: int) -> int | None:
+        """Index into the sampled frames of the first sampled frame at or after source frame ``frame`` (the
+        first step whose frame shows the event under way); 0 for an event before ``start``, None for none
+        (``frame`` < 0) or one after the last sampled frame."""
+        if frame < 0:
+            return None
+        step = max(0, -((self.start - frame) // interval))  # ceil((frame - start) / interval)
+        return step if self.start + step * interval <= self.end else None
+
 
 def parse_point_lines(path: Path, lines: list[str], rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Parse the ``x,y`` lines at 0-based ``rows`` of a coordinate file.
@@ -68,6 +77,85 @@ def parse_point(path: Path | str, text: str, line: int) -> tuple[float, float]:
 
 
 BYTE_ORDER_MARK = "\ufeff"
+
+# Synthetic extras beside the risk files (data/README.md, "Synthetic datasets").
+#: The lines of an events file, in this order: "<name> <source frame>" (0-based, -1 = none).
+EVENT_NAMES = ("onset", "cue", "near_miss_onset", "near_miss_cue")
+#: Road users per frame in a kinematics file, and the columns each one fills.
+KINEMATIC_USERS = 4
+KINEMATIC_USER_COLUMNS = ("present", "x", "z", "vx", "vz", "ttc", "on_course", "visible")
+#: Every column of a kinematics row: the ego's speed, then the users ranked nearest to a collision first.
+KINEMATICS_COLUMNS = ("ego_speed", *(f"user{j}_{name}" for j in range(KINEMATIC_USERS)
+                                     for name in KINEMATIC_USER_COLUMNS))
+KINEMATICS_WIDTH = len(KINEMATICS_COLUMNS)
+
+
+def format_events(events: dict[str, int | None]) -> str:
+    """The text of an events file: one ``<name> <source frame>`` line per name of ``EVENT_NAMES``, in that
+    order, -1 where the event is None (or missing)."""
+    return "".join(f"{name} {-1 if events.get(name) is None else int(events[name])}\n" for name in EVENT_NAMES)
+
+
+def parse_events(path: Path | str, lines: list[str]) -> tuple[dict[str, tuple[int, int]], list[tuple[str, int | None]]]:
+    """An events file's ``name -> (source frame, line)`` and its format problems as (message, line or None):
+    a line that is not ``<name> <integer>``, an unknown or repeated name, a frame below -1, a missing name."""
+    events: dict[str, tuple[int, int]] = {}
+    problems: list[tuple[str, int | None]] = []
+    for number, text in enumerate(lines, 1):
+        if not text.strip():
+            continue
+        fields = text.split()
+        if len(fields) != 2:
+            problems.append((f"expected '<name> <frame>', got {text.strip()!r}", number))
+            continue
+        name, value = fields
+        if name not in EVENT_NAMES:
+            problems.append((f"unknown event {name!r}; expected one of {', '.join(EVENT_NAMES)}", number))
+            continue
+        if name in events:
+            problems.append((f"event {name!r} given twice (first on line {events[name][1]})", number))
+            continue
+        try:
+            frame = int(value)
+        except ValueError:
+            problems.append((f"the frame of {name!r} must be an integer (-1 for none), got {value!r}", number))
+            continue
+        if frame < -1:
+            problems.append((f"the frame of {name!r} must be a 0-based frame index or -1 for none, got {frame}",
+                             number))
+            continue
+        events[name] = (frame, number)
+    missing = [name for name in EVENT_NAMES if name not in events]
+    if missing and not problems:
+        problems.append((f"missing event(s) {', '.join(missing)} (every file names {', '.join(EVENT_NAMES)})",
+                         None))
+    return events, problems
+
+
+def event_consistency(events: dict[str, tuple[int, int]], label: int | None, toa: int | None,
+                      frames: int | None = None) -> list[tuple[str, int | None]]:
+    """What contradicts the video in a parsed events file: a frame beyond the video's ``frames``, a cue before
+    its onset or without one, a positive video (``label`` 1) whose onset is not before its accident frame
+    ``toa``, a negative video (``label`` 0) with a hazard onset. ``label`` None skips the last two."""
+    problems: list[tuple[str, int | None]] = []
+    for name, (frame, line) in events.items():
+        if frames is not None and frame >= frames:
+            problems.append((f"{name} frame {frame} beyond the video's {frames} frames", line))
+    for onset, cue in (("onset", "cue"), ("near_miss_onset", "near_miss_cue")):
+        if onset in events and cue in events:
+            (start, _), (seen, line) = events[onset], events[cue]
+            if seen >= 0 and start < 0:
+                problems.append((f"{cue} {seen} but {onset} is -1 (no cue without an onset)", line))
+            elif seen >= 0 and seen < start:
+                problems.append((f"{cue} {seen} comes before {onset} {start}", line))
+    if "onset" in events:
+        onset, line = events["onset"]
+        if label == 1 and toa is not None and not 0 <= onset < toa:
+            problems.append((f"a positive's onset must be a frame before its accident frame {toa}, got {onset}",
+                             line))
+        if label == 0 and onset != -1:
+            problems.append((f"a negative has no hazard: its onset must be -1, got {onset}", line))
+    return problems
 
 
 def read_lines(path: Path) -> list[str]:
@@ -132,6 +220,7 @@ class VideoClipDataset(Dataset, ABC):
             saliency = self.read_saliency(record, indices, source_size)
             fixations, mask = self.read_fixations(record, indices, source_size)
             risk = self.read_risk(record, indices)
+            extras = {**self.read_events(record), **self.read_kinematics(record, indices)}
         except DatasetError as err:
             if record.source.split(":")[0] == err.path:
                 raise
@@ -165,7 +254,7 @@ class VideoClipDataset(Dataset, ABC):
             source_fps=source_fps,
             risk=risk,
             meta={"source": record.source, "start": record.start, "end": record.end, "content_box": content_box,
-                  **record.meta},
+                  **record.meta, **extras},
         )
 
     # Subclasses implement these three for one record.
@@ -213,6 +302,63 @@ class VideoClipDataset(Dataset, ABC):
                 raise DatasetError(path, f"expected a number of seconds or 'inf', got {lines[row]!r}",
                                    int(row) + 1) from None
         return values
+
+
+    def events_path(self, record: ClipRecord) -> Path | None:
+        """Where a synthetic dataset keeps the video's events file (onset and cue frames)."""
+        return None
+
+    def kinematics_path(self, record: ClipRecord) -> Path | None:
+        """Where a synthetic dataset keeps the video's kinematics (one row per video frame)."""
+        return None
+
+    def read_events(self, record: ClipRecord) -> dict:
+        """``onset``, ``cue``, ``near_miss_onset``, ``near_miss_cue`` as step indices (int or None) and
+        ``event_frames`` (source frames, -1 for none) when the dataset has an events file; {} otherwise.
+
+        A step is the first sampled frame at or after the event (:meth:`ClipRecord.sampled_event`). A
+        negative clip (label 0) has no hazard: its ``onset`` and ``cue`` are None whatever the file says.
+        """
+        path = self.events_path(record)
+        if path is None or not path.is_file():
+            return {}
+        events, problems = parse_events(path, read_lines(path))
+        if not problems:  # a negative row may be cut from a positive video: only a positive's events are checked
+            problems = event_consistency(events, 1 if record.label == 1 else None, record.toa)
+        if problems:
+            message, line = problems[0]
+            raise DatasetError(path, message, line)
+        meta: dict = {"event_frames": {name: frame for name, (frame, _) in events.items()}}
+        for name, (frame, _) in events.items():
+            hazard = name in ("onset", "cue")
+            meta[name] = None if hazard and record.label == 0 else record.sampled_event(frame, self.frame_interval)
+        return meta
+
+    def read_kinematics(self, record: ClipRecord, indices: np.ndarray) -> dict:
+        """``{"kinematics": (T, F) float32}``, the rows of the sampled frames, when the dataset has a
+        kinematics file; {} otherwise."""
+        path = self.kinematics_path(record)
+        if path is None or not path.is_file():
+            return {}
+        return {"kinematics": load_kinematics(path, int(indices[-1]) + 1)[indices]}
+
+
+def load_kinematics(path: Path, frames: int | None = None) -> np.ndarray:
+    """A kinematics file: a 2-D float32 ``.npy`` of ``KINEMATICS_WIDTH`` columns, finite, with at least
+    ``frames`` rows; anything else is a :class:`DatasetError`."""
+    try:
+        values = np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError) as err:
+        raise DatasetError(path, f"not a readable .npy array: {err}") from None
+    if values.ndim != 2 or values.shape[1] != KINEMATICS_WIDTH or values.dtype != np.float32:
+        raise DatasetError(path, f"expected a (frames, {KINEMATICS_WIDTH}) float32 array, got {values.shape} "
+                                 f"{values.dtype}")
+    if frames is not None and len(values) < frames:
+        raise DatasetError(path, f"has {len(values)} rows but frame {frames - 1} needs row {frames}")
+    if not np.isfinite(values).all():
+        row = int(np.flatnonzero(~np.isfinite(values).all(axis=1))[0])
+        raise DatasetError(path, f"row {row} (frame {row}) holds NaN or inf values")
+    return values
 
 
 def read_point_file(path: Path, rows: np.ndarray, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:

@@ -76,9 +76,13 @@ class DadDataset(VideoClipDataset):
         super().__init__(records, frame_interval, transform, saliency_size)
 
     def risk_path(self, record):
-        path = Path(record.meta["path"])
-        split, folder = path.parent.parent.name, path.parent.name
-        return path.parents[3] / "risk" / split / folder / f"{path.stem}.txt"
+        return synthetic_paths(record.meta["path"])["risk"]
+
+    def events_path(self, record):
+        return synthetic_paths(record.meta["path"])["events"]
+
+    def kinematics_path(self, record):
+        return synthetic_paths(record.meta["path"])["kinematics"]
 
     def read_frames(self, record, indices):
         return read_frames(record.meta["path"], indices), self.fps
@@ -88,6 +92,16 @@ class DadDataset(VideoClipDataset):
 
     def source_size(self, record):
         return video_size(record.meta["path"])
+
+
+def synthetic_paths(video: str | Path) -> dict[str, Path]:
+    """The synthetic extras of the clip ``<root>/videos/<split>/<folder>/<name>.mp4``: its ``risk``, ``events``
+    and ``kinematics`` files under ``<root>/{risk,events,kinematics}/<split>/<folder>/``."""
+    path = Path(video)
+    split, folder, root = path.parent.parent.name, path.parent.name, path.parents[3]
+    return {"risk": root / "risk" / split / folder / f"{path.stem}.txt",
+            "events": root / "events" / split / folder / f"{path.stem}.txt",
+            "kinematics": root / "kinematics" / split / folder / f"{path.stem}.npy"}
 
 
 def write_dad_video(root: str | Path, split: str, name: str, clip: Clip, codec: str | None = None) -> Path:

@@ -5,6 +5,7 @@
     <root>/<cat>/<vid>/images/0001.png      frames, numbered from 0001 (.png or .jpg), 30 fps
     <root>/<cat>/<vid>/maps/0001.png        attention maps, same numbering (optional)
     <root>/<cat>/<vid>/fixations.txt        optional: one "x,y" line per image, "0,0" = none
+    <root>/<cat>/<vid>/risk.txt, events.txt, kinematics.npy    synthetic data only
     <root>/annotations.csv                  one row per video (see below)
     <root>/{train,val,test}_file.json       optional splits: [[["1", "022"], "001"], ...]
 
@@ -181,7 +182,13 @@ class Dada2000Dataset(VideoClipDataset):
         return np.stack(images)
 
     def risk_path(self, record):
-        return self.root / record.video_id / "risk.txt"
+        return synthetic_paths(self.root, record.video_id)["risk"]
+
+    def events_path(self, record):
+        return synthetic_paths(self.root, record.video_id)["events"]
+
+    def kinematics_path(self, record):
+        return synthetic_paths(self.root, record.video_id)["kinematics"]
 
     def read_frames(self, record, indices):
         return self._stack(self.root / record.video_id / "images", indices, gray=False), record.meta["fps"]
@@ -206,6 +213,12 @@ class Dada2000Dataset(VideoClipDataset):
         if not (self.use_fixations and path.is_file()):
             return super().read_fixations(record, indices, size)
         return read_point_file(path, indices, size)
+
+
+def synthetic_paths(root: str | Path, video_id: str) -> dict[str, Path]:
+    """The synthetic extras of one video: its ``risk``, ``events`` and ``kinematics`` files."""
+    folder = Path(root) / video_id
+    return {"risk": folder / "risk.txt", "events": folder / "events.txt", "kinematics": folder / "kinematics.npy"}
 
 
 def write_dada2000_video(root: str | Path, video_id: str, clip: Clip, image_format: str = "png") -> list[str]:

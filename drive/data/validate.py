@@ -8,7 +8,10 @@ Besides the per-file checks, both look at each split as a whole: it must hold cl
 (validation, test) must hold both classes (AUC and AP are undefined otherwise), and every clip must have one
 frame size, within a split and across the splits (a batch stacks clips; training and evaluation feed one
 network input size), unless a resize or letterbox transform fixes the size. The validator also checks the
-synthetic ``risk`` files: one value per video frame, each a number of seconds >= 0 or ``inf``.
+synthetic extras where they exist: ``risk`` files (one value per video frame, each a number of seconds >= 0 or
+``inf``), ``events`` files (every event named once with an integer frame inside the video or -1; a cue not
+before its onset; a positive's onset before its accident frame, a negative without one) and ``kinematics``
+files (a finite float32 array of one row per video frame).
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from . import dad, dada2000, dada_small
-from .base import VideoClipDataset, parse_point, read_lines
+from .base import VideoClipDataset, event_consistency, load_kinematics, parse_events, parse_point, read_lines
 from .errors import DatasetError
 from .registry import FORMATS, detect_format, open_dataset
 from .transforms import make_transform
@@ -100,6 +103,34 @@ def _risk_checks(problems: Problems, path: Path, frames: int) -> None:
             problems.add(path, f"risk must be a number of seconds >= 0 or 'inf', got {text.strip()!r}", number)
 
 
+def _events_checks(problems: Problems, path: Path, frames: int, label: int, toa: int | None) -> None:
+    """A synthetic events file, when there is one: its format, then its frames against the video's ``frames``
+    and, for a positive video (``label`` 1), its accident frame ``toa``."""
+    if not path.is_file():
+        return
+    lines = problems.attempt(read_lines, path)
+    if lines is None:
+        return
+    events, found = parse_events(path, lines)
+    for message, line in found + event_consistency(events, label, toa, frames):
+        problems.add(path, message, line)
+
+
+def _kinematics_checks(problems: Problems, path: Path, frames: int) -> None:
+    """A synthetic kinematics file, when there is one: a finite (frames, KINEMATICS_WIDTH) float32 array."""
+    if not path.is_file():
+        return
+    values = problems.attempt(load_kinematics, path)
+    if values is not None and len(values) != frames:
+        problems.add(path, f"has {len(values)} rows, the video {frames} frames (one row per frame)")
+
+
+def _extras_checks(problems: Problems, paths: dict[str, Path], frames: int, label: int, toa: int | None) -> None:
+    _risk_checks(problems, paths["risk"], frames)
+    _events_checks(problems, paths["events"], frames, label, toa)
+    _kinematics_checks(problems, paths["kinematics"], frames)
+
+
 @dataclass
 class SplitInventory:
     """What the dataset-level checks need of one split: the labels of its clips and its frame sizes."""
@@ -161,6 +192,7 @@ def validate_dada_small(root: Path) -> Problems:
         lines = problems.attempt(read_lines, list_path)
         seen_rows: dict[tuple, int] = {}
         need: dict[str, tuple[int, int]] = {}  # id -> (frames needed, the line needing them)
+        truth: dict[str, tuple[int, int | None]] = {}  # id -> (1 if any row is positive, its accident frame)
         clips: dict[tuple[str, int], None] = {}  # the (id, label) pairs the reader keeps, in order
         for number, text in enumerate(lines or [], 1):
             if not text.strip():
@@ -173,6 +205,9 @@ def validate_dada_small(root: Path) -> Problems:
                 problems.add(list_path, f"duplicate entry {entry.file_id} (same as line {seen_rows[key]})", number)
             seen_rows.setdefault(key, number)
             clips[(entry.file_id, entry.label)] = None
+            if entry.label == 1:
+                truth[entry.file_id] = (1, entry.toa)
+            truth.setdefault(entry.file_id, (0, None))
             frames, _ = need.get(entry.file_id, (0, number))
             if entry.end + 1 > frames:  # remember the line that needs the most frames
                 need[entry.file_id] = (entry.end + 1, number)
@@ -191,7 +226,7 @@ def validate_dada_small(root: Path) -> Problems:
                 _map_checks(problems, phase_root / "focus_videos" / f"{file_id}.avi", count, size)
             acc, vid = file_id.split("/")
             _coordinate_checks(problems, phase_root / "coordinate" / acc / f"{vid}_coordinate.txt", count, size)
-            _risk_checks(problems, phase_root / "risk" / acc / f"{vid}_risk.txt", count)
+            _extras_checks(problems, dada_small.synthetic_paths(phase_root, file_id), count, *truth[file_id])
         # A list that could not be read, or whose every row is broken, is reported above already.
         if lines is not None and (clips or not any(text.strip() for text in lines)):
             inventories.append(inventory)
@@ -233,7 +268,7 @@ def validate_dada2000(root: Path) -> Problems:
         fixations = root / video_id / "fixations.txt"
         if fixations.is_file():
             _coordinate_checks(problems, fixations, len(images), None)
-        _risk_checks(problems, root / video_id / "risk.txt", len(images))
+        _extras_checks(problems, dada2000.synthetic_paths(root, video_id), len(images), label, toa)
 
     def inventory(name: str, role: str, where: Path, ids: list[str]) -> SplitInventory:
         known = [i for i in ids if i in annotated]
@@ -278,7 +313,8 @@ def validate_dad(root: Path, num_frames: int = dad.NUM_FRAMES) -> Problems:
                 problems.add(path, f"has {checked[0]} frames; DAD clips have {num_frames}")
             if checked[1]:
                 inventory.sizes[str(path)] = checked[1]
-            _risk_checks(problems, root / "risk" / split / path.parent.name / f"{path.stem}.txt", checked[0])
+            label = int(path.parent.name == "positive")
+            _extras_checks(problems, dad.synthetic_paths(path), checked[0], label, dad.TOA if label else None)
         inventories.append(inventory)
     split_checks(problems, root, inventories)
     return problems

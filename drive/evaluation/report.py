@@ -2,9 +2,19 @@
 
 A score dump (``test_scores.npz`` of ``drive-train``) holds ``scores`` (N, T_max) padded with NaN, ``lengths``,
 ``labels``, ``toas`` (step indices, -1 for negatives), ``fps``, ``video_ids`` and optionally fixations and
-``risk`` (synthetic time to collision, seconds). Baselines go through the same path:
-``random`` (uniform scores, seeded), ``all_positive`` (1 everywhere), ``all_negative`` (0 everywhere) and, when
-the dump has the risk signal, ``oracle`` (score = exp(-TTC / 1 s): 1 at a collision, 0 with nothing on course).
+``risk`` (synthetic time to collision, seconds) and the per-clip event steps ``onsets``, ``cues`` and
+``near_miss_onsets`` (synthetic; -1 for none). Baselines go through the same path: ``random`` (uniform scores,
+seeded), ``all_positive`` (1 everywhere), ``all_negative`` (0 everywhere) and, where the dump has what they read
+(synthetic data; otherwise they are skipped):
+
+* ``oracle``: score = exp(-TTC / 1 s), 1 at a collision, 0 with nothing on course (``risk``);
+* ``onset_oracle``: 0 before the step at which the hazard turns onto its collision course, 1 from it on
+  (``onsets``). Privileged and label-aware: only a positive has a hazard, so every negative scores 0;
+* ``cue_oracle``: the same from the step at which the hazard first shows in the frame (``cues``, the visible
+  cue: at least 16 unoccluded pixels of its box), the earliest a perfect observer of the pictures could know;
+* ``manoeuvre_oracle``: the same from the first manoeuvre onset of either kind, the hazard's or the near
+  miss's (``onsets``, ``near_miss_onsets``). Still privileged, but blind to which manoeuvre collides: what
+  watching for manoeuvres alone is worth, since near misses use the same ones.
 """
 
 from __future__ import annotations
@@ -16,8 +26,17 @@ import numpy as np
 
 from .protocols import evaluate
 
-BASELINES = ("random", "all_positive", "all_negative", "oracle")
+BASELINES = ("random", "all_positive", "all_negative", "oracle", "onset_oracle", "cue_oracle", "manoeuvre_oracle")
 ORACLE_TIME_SCALE = 1.0  # seconds
+#: What each privileged baseline reads from a dump; one whose keys a dump lacks does not apply to it.
+NEEDS = {"oracle": ("risk",), "onset_oracle": ("onsets",), "cue_oracle": ("cues",),
+         "manoeuvre_oracle": ("onsets", "near_miss_onsets")}
+EVENT_KEYS = ("onsets", "cues", "near_miss_onsets")
+
+
+def applies(name: str, dump: dict) -> bool:
+    """Whether baseline ``name`` can score ``dump`` (the privileged ones need their ground truth in it)."""
+    return all(key in dump for key in NEEDS.get(name, ()))
 
 
 def load_dump(path: str | Path) -> dict:
@@ -31,9 +50,16 @@ def load_dump(path: str | Path) -> dict:
     lengths = raw["lengths"].astype(int)
     clip = {key: [raw[key][i, :n] for i, n in enumerate(lengths)]
             for key in ("scores", "fixations", "gt_fixations", "gt_fixation_mask", "risk") if key in raw}
+    events = {key: raw[key].astype(int) for key in EVENT_KEYS if key in raw}
     dump = {"labels": raw["labels"], "toas": raw["toas"], "fps": raw["fps"], "lengths": lengths,
-            "video_ids": raw.get("video_ids", np.arange(len(lengths)).astype(str)), **clip}
+            "video_ids": raw.get("video_ids", np.arange(len(lengths)).astype(str)), **clip, **events}
     return dump
+
+
+def _step_scores(lengths, starts) -> list[np.ndarray]:
+    """Per clip: 0 before step ``start``, 1 from it on; all 0 where ``start`` is -1 (no such event)."""
+    return [(np.arange(n) >= start).astype(float) if start >= 0 else np.zeros(n)
+            for n, start in zip(lengths, np.asarray(starts, int), strict=True)]
 
 
 def baseline_scores(name: str, dump: dict, seed: int = 0) -> list[np.ndarray]:
@@ -49,6 +75,15 @@ def baseline_scores(name: str, dump: dict, seed: int = 0) -> list[np.ndarray]:
         if "risk" not in dump:
             raise ValueError("the oracle baseline needs the dump's risk signal (synthetic data only)")
         return [np.exp(-np.asarray(r, float) / ORACLE_TIME_SCALE) for r in dump["risk"]]
+    if name in ("onset_oracle", "cue_oracle", "manoeuvre_oracle"):
+        missing = [key for key in NEEDS[name] if key not in dump]
+        if missing:
+            raise ValueError(f"the {name} baseline needs the dump's {' and '.join(missing)} (synthetic data only)")
+        if name == "manoeuvre_oracle":
+            onsets, misses = np.asarray(dump["onsets"], int), np.asarray(dump["near_miss_onsets"], int)
+            first = np.where((onsets >= 0) & ((misses < 0) | (onsets <= misses)), onsets, misses)
+            return _step_scores(lengths, first)
+        return _step_scores(lengths, dump["onsets" if name == "onset_oracle" else "cues"])
     raise ValueError(f"unknown baseline {name!r}; choose from {BASELINES}")
 
 
@@ -57,7 +92,7 @@ def evaluate_dump(dump: dict, protocols: list[str], baselines: list[str] = (), b
     """{system: {protocol: metrics}} for the dump's scores ("model") and each baseline that applies."""
     systems = {"model": dump["scores"]}
     for name in baselines:
-        if name == "oracle" and "risk" not in dump:
+        if not applies(name, dump):  # a privileged baseline without its ground truth (real data)
             continue
         systems[name] = baseline_scores(name, dump, seed)
     fixation_args = {k: dump[k] for k in ("fixations", "gt_fixations", "gt_fixation_mask") if k in dump}

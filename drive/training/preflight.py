@@ -214,6 +214,22 @@ def check_saliency(cfg, prepare=None) -> None:
         raise PreflightError(problems)
 
 
+def oracle_problems(data, split: str, names: list[str]) -> list[str]:
+    """What keeps the privileged baselines ``names`` from scoring ``split``: the TTC ``oracle`` needs every
+    clip's ``risk/`` file (see :func:`risk_problems`), the event oracles the clips' synthetic events (checked on
+    the split's first clip: a dataset holds them for every clip or for none)."""
+    problems = risk_problems(data, split) if "oracle" in names else []
+    events = [n for n in names if n != "oracle"]
+    if events:
+        from .saliency import open_split
+
+        clip = open_split(data, split)[0]
+        if "onset" not in clip.meta:
+            problems.append(f"{data.root} [{split}]: {', '.join(events)} need(s) the clips' events files (synthetic "
+                            f"data only); clip {clip.video_id} has none")
+    return problems
+
+
 def risk_problems(data, split: str) -> list[str]:
     """What keeps the ``oracle`` baseline from scoring ``split``: clips without their ``risk/`` file (only the
     synthetic generator writes them), checked from the list alone, before any clip is played."""

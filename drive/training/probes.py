@@ -34,7 +34,7 @@ from ..agent.losses import anticipation_loss
 from ..env import EnvConfig, make_observer
 from ..evaluation.protocols import evaluate
 from ..vision.attention import to_tensor
-from .episodes import save_scores
+from .episodes import EVENT_KEYS, event_step, save_scores
 from .preflight import PreflightError, data_problems, device_problems, env_problems, saliency_model_problems
 from .rl import check_finite
 from .saliency import DataConfig, SaliencyModelConfig, build_model, ensure_data, open_split, resolve_device
@@ -150,6 +150,7 @@ class _Split:
     risk: list
     fixations: list[np.ndarray]
     fixation_mask: list[np.ndarray]
+    events: dict[str, list]  # the score dump's event steps (episodes.EVENT_KEYS), as play_dataset records them
 
 
 class ProbeWorkspace(Workspace):
@@ -216,16 +217,19 @@ class ProbeWorkspace(Workspace):
         dataset = open_split(self.cfg.data, split, train=role == "train")
         indices = range(len(dataset)) if limit is None or limit >= len(dataset) else \
             np.linspace(0, len(dataset) - 1, limit).astype(int).tolist()
-        rows = []
+        rows, events = [], {key: [] for key in EVENT_KEYS}
         for i in tqdm(indices, desc=f"{role} features", unit="clip", leave=False):
             clip = dataset[i]
+            for key, name in EVENT_KEYS.items():
+                events[key].append(event_step(clip.meta, name))
             onset = clip.meta.get("onset")
             rows.append((clip_features(clip, observer, self.cfg.probe.features), clip.label,
                          -1 if clip.toa is None else clip.toa, clip.fps, -1 if onset is None else int(onset),
                          clip.video_id, clip.risk, clip.fixations, clip.fixation_mask))
         columns = list(zip(*rows, strict=True))
         return _Split(list(columns[0]), np.array(columns[1]), np.array(columns[2]), np.array(columns[3], float),
-                      np.array(columns[4]), list(columns[5]), list(columns[6]), list(columns[7]), list(columns[8]))
+                      np.array(columns[4]), list(columns[5]), list(columns[6]), list(columns[7]), list(columns[8]),
+                      events)
 
     def train_epoch(self, epoch: int) -> dict:
         data, cfg = self.splits["train"], self.cfg.probe
@@ -270,7 +274,7 @@ class ProbeWorkspace(Workspace):
                   "video_ids": data.video_ids, "risk": data.risk,
                   "fixations": [np.full((len(s), 2), np.nan, np.float32) for s in scores],  # a probe has none
                   "gt_fixations": [f.astype(np.float32) for f in data.fixations],
-                  "gt_fixation_mask": [m.astype(bool) for m in data.fixation_mask]}
+                  "gt_fixation_mask": [m.astype(bool) for m in data.fixation_mask], **data.events}
         return metrics, played
 
     def model_state(self, epoch: int) -> dict:

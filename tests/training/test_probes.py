@@ -73,3 +73,13 @@ def test_preflight_names_what_a_probe_lacks(tiny_root, tmp_path):
         train_probe(cfg, tmp_path)
     text = str(caught.value)
     assert "probe.features='kinematik' is unknown" in text and "saliency.checkpoint is required" in text
+
+
+def test_the_kinematics_probe_with_onset_labels_needs_no_saliency_network(tiny_root, tmp_path):
+    cfg = config(tiny_root, "unused", features="kinematics", labels="onset", batch_clips=2, lr=1e-2)
+    cfg.saliency.checkpoint, cfg.train.epochs = None, 2
+    summary = train_probe(cfg, tmp_path)
+    assert summary["history"][-1]["train_loss"] < summary["history"][0]["train_loss"]
+    dump = np.load(tmp_path / "test_scores.npz")
+    assert {"onsets", "cues", "near_miss_onsets"} <= set(dump.files)  # the oracles can score the same clips
+    assert ((dump["onsets"] >= 0) == (dump["labels"] == 1)).all()

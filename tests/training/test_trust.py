@@ -301,7 +301,7 @@ def test_the_oracle_asked_for_without_risk_files_fails_before_playing(tiny_root,
     np.savez(dump, scores=np.array([[0.1, 0.9], [0.2, 0.1]]), lengths=np.array([2, 2]), labels=np.array([1, 0]),
              toas=np.array([1, -1]), fps=np.array([5.0, 5.0]), video_ids=np.array(["a", "b"]))
     assert eval_main([str(dump), "--baselines", "oracle", "random", "--out", str(tmp_path / "eval")]) == 2
-    assert "needs the dump's risk signal" in capsys.readouterr().err
+    assert "oracle needs the dump's risk" in capsys.readouterr().err
 
 
 def test_reinforce_plays_clips_of_different_lengths_to_their_own_ends(monkeypatch):
@@ -334,3 +334,13 @@ def test_a_mistyped_transform_is_named_as_unknown_even_without_a_size():
 
     with pytest.raises(ValueError, match="unknown transform 'letterbx'"):
         make_transform("letterbx", None)
+
+
+def test_an_event_oracle_asked_for_on_a_dump_without_events_is_an_error(tmp_path, capsys):
+    from drive.cli.evaluate import main as eval_main
+
+    dump = tmp_path / "dump.npz"
+    np.savez(dump, scores=np.array([[0.1, 0.9], [0.2, 0.1]]), lengths=np.array([2, 2]), labels=np.array([1, 0]),
+             toas=np.array([1, -1]), fps=np.array([5.0, 5.0]), video_ids=np.array(["a", "b"]))
+    assert eval_main([str(dump), "--baselines", "onset_oracle", "--out", str(tmp_path / "eval")]) == 2
+    assert "onset_oracle needs the dump's onsets" in capsys.readouterr().err

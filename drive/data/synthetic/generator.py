@@ -14,19 +14,25 @@ from pathlib import Path
 
 import numpy as np
 
+from ...fileio import partial_path
 from ...seeding import derive_rng
+from ..base import format_events
 from ..clip import Clip
 from ..dad import FPS as DAD_FPS
 from ..dad import NUM_FRAMES as DAD_FRAMES
 from ..dad import TOA as DAD_TOA
+from ..dad import synthetic_paths as dad_paths
 from ..dad import write_dad_video
+from ..dada2000 import synthetic_paths as dada2000_paths
 from ..dada2000 import write_dada2000_index, write_dada2000_video
+from ..dada_small import synthetic_paths as dada_small_paths
 from ..dada_small import write_dada_small_list, write_dada_small_video
 from ..video import atomic_write_text
 from .attention import attention
 from .config import SceneConfig, SynthConfig
-from .render import render
-from .scene import HAZARD_KINDS, in_contact, simulate, time_to_collision
+from .events import event_frames, kinematics
+from .render import render, visible_mask, visible_pixels
+from .scene import HAZARD_KINDS, in_contact, simulate, user_time_to_collision
 
 LAYOUTS = ("dada_small", "dad", "dada2000")
 CATEGORY = {kind: str(i) for i, kind in enumerate(HAZARD_KINDS, 1)}  # accident category folder per hazard
@@ -38,22 +44,46 @@ def generate_clip(cfg: SceneConfig, rng: np.random.Generator, num_frames: int, f
     """One synthetic clip of ``num_frames`` frames at ``fps``; positives collide at frame ``toa``.
 
     The clip carries the ground-truth risk (time to collision, seconds) in ``risk`` and, in ``meta``, the
-    focus maps, the hazard kind and onset frame, and whether the ego is in contact with a road user per frame.
+    focus maps, the hazard and near-miss kinds, the event frames ``onset``, ``cue``, ``near_miss_onset`` and
+    ``near_miss_cue`` (None for none; see :mod:`.events`), the (T, F) ``kinematics``, the (T, U)
+    ``visible_pixels`` of every road user, and whether the ego is in contact with a road user per frame.
     """
     scene = simulate(rng, cfg, num_frames, fps, label, toa)
     size = tuple(cfg.size)
-    frames, boxes, visible = render(scene, size, cfg.noise, rng)
-    fixations, mask, saliency, focus = attention(scene, boxes, visible, size, cfg.observers, cfg.fixation_jitter,
+    frames, boxes, drawn = render(scene, size, cfg.noise, rng)
+    fixations, mask, saliency, focus = attention(scene, boxes, drawn, size, cfg.observers, cfg.fixation_jitter,
                                                  cfg.fixation_dropout, cfg.saliency_sigma, rng)
     fixations = np.where(mask[:, None], np.round(fixations), 0.0).astype(np.float32)
+    # What follows draws no random numbers, so it leaves the frames, fixations and maps above unchanged.
+    ttc = user_time_to_collision(scene) if scene.users else np.full((num_frames, 0), np.inf)
+    risk = ttc.min(axis=1) if scene.users else np.full(num_frames, np.inf)  # = scene.time_to_collision
+    pixels = visible_pixels(scene, boxes, drawn, size)
+    visible = visible_mask(pixels)
     return Clip(
         video_id=video_id, frames=frames, fps=float(fps), label=label, toa=toa,
         fixations=fixations, fixation_mask=mask, saliency=saliency,
         frame_indices=np.arange(num_frames, dtype=np.int64), source_fps=float(fps),
-        risk=time_to_collision(scene).astype(np.float32),
-        meta={"focus": focus, "hazard_kind": scene.style["hazard_kind"], "onset": scene.onset,
-              "near_miss_kind": scene.style["near_miss_kind"], "contact": in_contact(scene)},
+        risk=risk.astype(np.float32),
+        meta={"focus": focus, "hazard_kind": scene.style["hazard_kind"],
+              "near_miss_kind": scene.style["near_miss_kind"], "contact": in_contact(scene),
+              **event_frames(scene, visible), "kinematics": kinematics(scene, ttc, visible),
+              "visible_pixels": pixels},
     )
+
+
+def _events_text(clip: Clip) -> str:
+    return format_events({name: clip.meta[name] for name in ("onset", "cue", "near_miss_onset", "near_miss_cue")})
+
+
+def _write_extras(paths: dict[str, Path], clip: Clip) -> None:
+    """A video's synthetic extras: risk (text), events (text) and kinematics (.npy), each written atomically."""
+    atomic_write_text(paths["risk"], _risk_text(clip.risk))
+    atomic_write_text(paths["events"], _events_text(clip))
+    path = paths["kinematics"]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = partial_path(path)
+    np.save(tmp, clip.meta["kinematics"].astype(np.float32), allow_pickle=False)
+    tmp.replace(path)
 
 
 def _risk_text(risk: np.ndarray) -> str:
@@ -97,18 +127,17 @@ def _write_dada(cfg: SynthConfig, out: Path, split: str, label: int, index: int)
     record = {"split": split, "video_id": clip.video_id, "label": label, "frames": clip.num_frames, "rows": rows}
     if "dada_small" in cfg.formats:
         write_dada_small_video(out / "dada_small", split, clip.video_id, clip, cfg.codec)
-        acc, vid = clip.video_id.split("/")
-        atomic_write_text(out / "dada_small" / split / "risk" / acc / f"{vid}_risk.txt", _risk_text(clip.risk))
+        _write_extras(dada_small_paths(out / "dada_small" / split, clip.video_id), clip)
     if "dada2000" in cfg.formats:
         record["annotation"] = write_dada2000_video(out / "dada2000", clip.video_id, clip)
-        atomic_write_text(out / "dada2000" / clip.video_id / "risk.txt", _risk_text(clip.risk))
+        _write_extras(dada2000_paths(out / "dada2000", clip.video_id), clip)
     return record
 
 
 def _write_dad(cfg: SynthConfig, out: Path, split: str, label: int, index: int) -> dict:
     split, name, clip = dad_clip(cfg, split, label, index)
     path = write_dad_video(out / "dad", split, name, clip)
-    atomic_write_text(out / "dad" / "risk" / split / path.parent.name / f"{name}.txt", _risk_text(clip.risk))
+    _write_extras(dad_paths(path), clip)
     return {"split": split, "label": label, "frames": clip.num_frames, "rows": None}
 
 
@@ -185,9 +214,10 @@ def generate_dataset(cfg: SynthConfig, out: str | Path, workers: int = 1) -> dic
     """Generate every layout of ``cfg.formats`` under ``out/<layout>``; return a summary (also written as JSON).
 
     ``dada_small`` and ``dada2000`` hold the same clips (the second as image folders); ``dad`` holds its own
-    100-frame, 20 fps clips. Each layout also gets the ground-truth risk per video frame (``risk/`` files, a
-    synthetic extra the readers load into ``Clip.risk``). Clips are written as they are drawn, so memory does
-    not grow with the number of clips; the list and index files are written last.
+    100-frame, 20 fps clips. Each layout also gets, per video, the ground-truth risk per frame (``risk/``
+    files, which the readers load into ``Clip.risk``), the event frames (``events/``) and the kinematics
+    (``kinematics/``), which they load into ``Clip.meta`` (data/README.md). Clips are written as they are
+    drawn, so memory does not grow with the number of clips; the list and index files are written last.
 
     ``out`` must be absent, empty, or a dataset generated from the same config (see :func:`check_output`): the
     manifest ``synth.json`` is written first, marked incomplete, and marked complete at the end.

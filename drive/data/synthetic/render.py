@@ -3,6 +3,11 @@
 The camera sits ``CAMERA_HEIGHT`` metres above the road looking along it; a ground point (x, z) projects to
 column ``cx + f * x / z`` and row ``horizon + f * CAMERA_HEIGHT / z``. Road users are shaded boxes whose size
 follows depth. After the collision the picture shakes, flashes and shows a cracked windscreen.
+
+:func:`visible_pixels` counts, per frame and road user, the pixels of the user's box that the frame shows
+(inside the frame, not covered by a nearer user's box); a user is *visible* with at least
+``MIN_VISIBLE_PIXELS`` of them (:func:`visible_mask`), the definition of the cue frame and of the kinematics'
+visible flag.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ HORIZON = 0.45  # horizon row as a fraction of the frame height
 NEAR, FAR = 0.9, 140.0
 SHIFT = 4  # sub-pixel bits for OpenCV's polygon drawing
 DASH_PERIOD, DASH_LENGTH = 9.0, 3.0
+MIN_VISIBLE_PIXELS = 16  # a road user with fewer unoccluded pixels of its box in the frame is not visible
 
 
 @dataclass
@@ -198,3 +204,38 @@ def render(scene: Scene, size: tuple[int, int], noise: float, rng: np.random.Gen
             img += noise * rng.standard_normal(img.shape, dtype=np.float32)
         frames[k] = np.clip(img, 0, 255).astype(np.uint8)
     return frames, boxes, visible
+
+
+def _pixel_span(a: float, b: float, limit: int) -> tuple[int, int]:
+    """Pixel indices ``[first, stop)`` whose centres (integer coordinates, as OpenCV draws) lie in [a, b)."""
+    return int(np.clip(np.ceil(a), 0, limit)), int(np.clip(np.ceil(b), 0, limit))
+
+
+def visible_pixels(scene: Scene, boxes: np.ndarray, drawn: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """(T, U) int32: how many pixels of each road user's box frame k shows, from :func:`render`'s boxes and
+    drawn flags (its ``visible``).
+
+    Pixel (row r, column c) has its centre at (c, r); a box (u0, v0, u1, v1) covers it when u0 <= c < u1 and
+    v0 <= r < v1. A road user's pixels are those of the frame its box covers and no box drawn after it covers
+    (the renderer paints the drawn users from far to near, so nearer users occlude farther ones). A user the
+    renderer does not draw (closer than ``NEAR``, beyond ``FAR``, or out of the frame) has 0. Uses no random
+    numbers: the frames are unchanged.
+    """
+    h, w = size
+    n, count = drawn.shape
+    pixels = np.zeros((n, count), np.int32)
+    owner = np.empty((h, w), np.int32)
+    for k in range(n):
+        owner.fill(count)  # "no road user"
+        for i in sorted(range(count), key=lambda i: -scene.users[i].z[k]):  # the renderer's order
+            if drawn[k, i]:
+                u0, v0, u1, v1 = boxes[k, i]
+                (c0, c1), (r0, r1) = _pixel_span(u0, u1, w), _pixel_span(v0, v1, h)
+                owner[r0:r1, c0:c1] = i
+        pixels[k] = np.bincount(owner.ravel(), minlength=count + 1)[:count]
+    return pixels
+
+
+def visible_mask(pixels: np.ndarray) -> np.ndarray:
+    """(T, U) bool: a road user is visible in a frame when it shows at least ``MIN_VISIBLE_PIXELS`` pixels."""
+    return pixels >= MIN_VISIBLE_PIXELS

@@ -65,6 +65,8 @@ class Scene:
     hazard: int | None  # index into users of the hazard
     onset: int | None  # frame at which the hazard turns onto its collision course
     style: dict  # per-clip appearance: sky, grass, light, roadside spacing
+    near_miss: int | None = None  # index into users of the near miss
+    near_miss_onset: int | None = None  # first frame of the near miss's manoeuvre (it heads for the ego)
 
     @property
     def num_frames(self) -> int:
@@ -220,11 +222,15 @@ def simulate(rng: np.random.Generator, cfg: SceneConfig, num_frames: int, fps: f
     if cfg.pedestrians:
         users += [sidewalk_pedestrian(rng, t, s, v0) for _ in range(rng.integers(0, 4))]
 
+    near_miss = near_miss_onset = None
     if near_miss_kind is not None:
         window = (toa if label else num_frames) * dt
         miss_lead = rng.uniform(*cfg.hazard_lead_time)
         t_on = rng.uniform(0.1, max(0.2, window - 0.5 * miss_lead))
         users.append(_manoeuvre(rng, near_miss_kind, t, s, v0, t_on, miss_lead, collide=False))
+        near_miss = len(users) - 1
+        first = int(np.searchsorted(t, t_on))  # the first frame with t >= t_on: where the manoeuvre starts
+        near_miss_onset = first if first < num_frames else None
     hazard = None
     if label == 1:
         user = _manoeuvre(rng, hazard_kind, t, s, v0, t_c - lead, lead, collide=True)
@@ -246,7 +252,7 @@ def simulate(rng: np.random.Generator, cfg: SceneConfig, num_frames: int, fps: f
         "hazard_kind": hazard_kind,
         "near_miss_kind": near_miss_kind,
     }
-    return Scene(fps, speed, s, users, label, toa, hazard, onset, style)
+    return Scene(fps, speed, s, users, label, toa, hazard, onset, style, near_miss, near_miss_onset)
 
 
 def user_time_to_collision(scene: Scene) -> np.ndarray:
