@@ -27,7 +27,7 @@ from ..env import BatchDashCamEnv, EnvConfig
 from ..seeding import derive_rng, seed_everything
 from ..training.rl import LoopConfig, TrainConfig, sac_steps
 from ..training.rollout import start
-from ..vision.attention import AttentionObserver, BottomUpCache
+from ..vision.attention import AttentionObserver, BandCache, BottomUpCache
 from ..vision.foveation import Foveator, foveate_per_sample
 from ..vision.saliency import build_saliency_model, count_conv_macs
 from .timing import MATMUL_FLOPS, interleaved_medians, matmul_runner, synchronize
@@ -82,7 +82,8 @@ def idle(device: str = "cpu") -> dict:
 
 
 def vision(setting_name: str, device: str = "cpu", repeats: int = 5, quick: bool = False) -> dict:
-    """Foveation, saliency forward against matmul, and env steps with and without the bottom-up cache."""
+    """Foveation, saliency forward against matmul, and env steps with and without the bottom-up cache; the
+    cached step also with the band cache (each clip's foveation pyramids kept), timed in the same episodes."""
     s, dev = setting(setting_name, quick), torch.device(device)
     repeats = s.repeats(repeats)
     seed_everything(0)
@@ -92,6 +93,7 @@ def vision(setting_name: str, device: str = "cpu", repeats: int = 5, quick: bool
     foveator = Foveator().to(dev)
     flops = 2 * count_conv_macs(model, s.size) * s.batch
     cached = AttentionObserver(model, cache=BottomUpCache(4096), device=dev)
+    banded = AttentionObserver(model, cache=BottomUpCache(4096), device=dev, band_cache=BandCache(4096))
     uncached = AttentionObserver(model, cache=None, device=dev)
     with torch.no_grad():  # the forward as the env runs it: the observer's memory layout, min-max included
         times = interleaved_medians({
@@ -100,7 +102,8 @@ def vision(setting_name: str, device: str = "cpu", repeats: int = 5, quick: bool
             "foveation_loop": lambda: foveate_per_sample(images, fixations),
         }, repeats, dev)
     dataset = benchmark_clips(s, 2 * s.batch)
-    step = _step_seconds(dataset, cached, s.batch, repeats)
+    steps = _step_seconds(dataset, {"cached": cached, "banded": banded}, s.batch, repeats)
+    step, step_banded = steps["cached"], steps["banded"]
     episodes = interleaved_medians({"cached": lambda: _episode(dataset, cached, s.batch),
                                     "uncached": lambda: _episode(dataset, uncached, s.batch)}, repeats, dev)
     frames = s.batch * (s.frames - 1)
@@ -115,27 +118,34 @@ def vision(setting_name: str, device: str = "cpu", repeats: int = 5, quick: bool
         "saliency_forward_ms": 1000 * times["forward"], "saliency_gflops": gflops,
         "saliency_fraction_of_matmul": gflops / matmul,
         "step_ms_cached": 1000 * step, "step_over_forward": step / times["forward"],
+        "step_ms_band_cached": 1000 * step_banded, "step_over_forward_band_cached": step_banded / times["forward"],
+        "band_cache_speedup": step / step_banded,
         "env_steps_per_s_cached": frames / episodes["cached"],
         "env_steps_per_s_uncached": frames / episodes["uncached"],
         "cache_speedup": episodes["uncached"] / episodes["cached"],
     }
 
 
-def _step_seconds(dataset, observer, batch: int, repeats: int) -> float:
-    """Median seconds of one batched step inside episodes, the cache warm (resets are not timed)."""
-    env = BatchDashCamEnv(dataset, observer, EnvConfig(), batch_size=batch, autoreset=False)
+def _step_seconds(dataset, observers: dict[str, AttentionObserver], batch: int, repeats: int) -> dict[str, float]:
+    """Median seconds of one batched step inside episodes, the caches warm (resets are not timed), for each
+    observer: one env each, stepped in turn with the same actions, so that every figure sees the same machine."""
+    envs = {name: BatchDashCamEnv(dataset, observer, EnvConfig(), batch_size=batch, autoreset=False)
+            for name, observer in observers.items()}
     rng = np.random.default_rng(0)
-    times = []
-    for r in range(repeats + 1):  # the first pass fills the cache and is not counted
-        env.reset(indices=[(r * batch + i) % len(dataset) for i in range(batch)])
+    times: dict[str, list[float]] = {name: [] for name in observers}
+    for r in range(repeats + 1):  # the first pass fills the caches and is not counted
+        indices = [(r * batch + i) % len(dataset) for i in range(batch)]
+        for env in envs.values():
+            env.reset(indices=indices)
         for _ in range(dataset[0].num_frames - 1):
             action = rng.uniform(-1, 1, (batch, 3)).astype(np.float32)
-            begin = time.perf_counter()
-            env.step(action)
-            synchronize(observer.device)
-            if r > 0:
-                times.append(time.perf_counter() - begin)
-    return statistics.median(times)
+            for name, env in envs.items():
+                begin = time.perf_counter()
+                env.step(action)
+                synchronize(env.device)
+                if r > 0:
+                    times[name].append(time.perf_counter() - begin)
+    return {name: statistics.median(values) for name, values in times.items()}
 
 
 def _episode(dataset, observer, batch: int) -> None:

@@ -81,6 +81,15 @@ class EnvConfig:
     otherwise earns the anticipation reward and a fixation reward against that last frame's ground truth."""
     cache_memory_mb: float = 1024.0
     """Memory for bottom-up maps and features of recently seen clips (0 disables the cache)."""
+    band_cache_memory_mb: float = 0.0
+    """Memory for the foveation's Laplacian pyramids of recently seen clips (0, the default, disables it). With
+    it, each clip's frames are split into bands once, when the clip is loaded, and a step's foveation is only the
+    weighted collapse at the fixation: the same states, bit for bit. A clip takes 6.33 bytes per value of its
+    frames (T x H x W x 3 values): the float32 bands and residual, 4/3 of the frame's values (1.3330 at 480x640,
+    a little more for odd sizes), and the uint8 frames, to recognise each one; so 7.9 MB for a 12-frame 120x288
+    clip, 0.88 GB for a 150-frame 480x640 one. The bound is never exceeded: the least recently used clips make
+    room, and a clip that does not fit alone is foveated from scratch at each step. Give it room for at least
+    the clips stepped together (``train.env_batch``), or clips evict each other before they are replayed."""
     cache_dir: str | None = None
     """Optional folder for an on-disk cache of bottom-up results, keyed by model and clip content."""
     channels_last: bool = True

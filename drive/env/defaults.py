@@ -10,7 +10,7 @@ import torch
 from ..data import Clip
 from ..data.synthetic import SceneConfig, generate_clip
 from ..seeding import derive_rng
-from ..vision.attention import AttentionObserver, BottomUpCache
+from ..vision.attention import AttentionObserver, BandCache, BottomUpCache
 from ..vision.saliency import build_saliency_model
 from .config import EnvConfig
 
@@ -48,4 +48,6 @@ def make_observer(model: torch.nn.Module, config: EnvConfig, device: str = "cpu"
                              state_norm=config.state_norm, cache=cache, device=device,
                              channels_last=config.channels_last, pyramid_filters=config.pyramid_filters,
                              foveation_weights=config.foveation_weights, input_norm=config.input_norm,
-                             input_mean=config.dataset_mean, input_std=config.dataset_std)
+                             input_mean=config.dataset_mean, input_std=config.dataset_std,
+                             band_cache=BandCache(config.band_cache_memory_mb) if config.band_cache_memory_mb > 0
+                             else None)

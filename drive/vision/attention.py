@@ -8,7 +8,10 @@ agent's last accident score (dynamic attention fusion). The state is
 each half L2-normalised: 2C numbers for C feature channels.
 
 Bottom-up saliency and features do not depend on the agent, so the observer computes them once per frame and
-keeps them (:class:`BottomUpCache`); a step then costs one network pass, the foveated one.
+keeps them (:class:`BottomUpCache`); a step then costs one network pass, the foveated one. Nor does the Laplacian
+pyramid of a frame: with a :class:`BandCache` the observer splits each clip's frames into bands once, when it
+computes or fetches the clip's bottom-up results, and a step's foveation is only the weighted collapse at the
+fixation (bit for bit the same foveated frames).
 
 Input normalisation: the saliency networks take RGB in [0, 1] and standardise it themselves (ImageNet mean/std,
 as they were pretrained). ``input_norm="dataset"`` reproduces the reference environment instead (bug B24): each
@@ -124,6 +127,113 @@ class BottomUpCache:
             self._bytes -= self._size(old)
 
 
+class ClipBands:
+    """One clip's foveation pyramids, on the observer's device: the (T, H, W, 3) uint8 frames they were made of
+    (to recognise a frame exactly), the bands (T, C, h_i, w_i), finest first, and the low-pass residual."""
+
+    __slots__ = ("frames", "bands", "lowpass", "prints")
+
+    def __init__(self, frames: torch.Tensor, bands: list[torch.Tensor], lowpass: torch.Tensor, prints: list[bytes]):
+        self.frames, self.bands, self.lowpass, self.prints = frames, bands, lowpass, prints
+
+    @property
+    def nbytes(self) -> int:
+        return sum(t.numel() * t.element_size() for t in (self.frames, *self.bands, self.lowpass))
+
+
+def image_prints(images: torch.Tensor) -> list[bytes]:
+    """A short digest of each (B, C, H, W) image: a grid of about 32 x 32 of its values, with its size.
+
+    Only a way to find candidates; frames whose grids agree are told apart by comparing them whole.
+    """
+    height, width = images.shape[-2:]
+    grid = images[:, :, :: max(1, height // 32), :: max(1, width // 32)].to("cpu", torch.float32).contiguous()
+    head = f"{tuple(images.shape[1:])}".encode()
+    return [head + row.numpy().tobytes() for row in grid]
+
+
+class BandCache:
+    """Each clip's Laplacian bands (:class:`ClipBands`), an in-memory LRU bounded in bytes on the observer's device.
+
+    A clip's entry takes ``T * (3 * H * W) * (4 * f + 1)`` bytes for T frames of H x W RGB: the float32 bands
+    and residual, ``f`` times the frame's values (:func:`~drive.vision.foveation.band_memory_factor`, 4/3 for
+    120x288 and 5 levels, 1.3330 for 480x640), and the uint8 frames, kept to recognise a frame exactly; so
+    ``4 f + 1`` = 6.33 bytes per value, 1.58 times the float32 frames. An entry larger than the bound is not
+    kept (its frames are foveated from scratch at each step, as without the cache); otherwise the least
+    recently used clips make room, and the bound is never exceeded.
+    """
+
+    def __init__(self, memory_mb: float = 1024.0):
+        if memory_mb < 0:
+            raise ValueError(f"memory_mb must be >= 0, got {memory_mb}")
+        self.limit = int(memory_mb * 2**20)
+        self._items: OrderedDict[str, ClipBands] = OrderedDict()
+        self._index: dict[bytes, list[tuple[str, int]]] = {}
+        self._bytes = 0
+        self.hits = self.misses = 0
+
+    @property
+    def nbytes(self) -> int:
+        return self._bytes
+
+    def __contains__(self, key: str) -> bool:
+        return key in self._items
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def fits(self, nbytes: int) -> bool:
+        return nbytes <= self.limit
+
+    def touch(self, key: str) -> bool:
+        """Mark ``key`` as just used; False if it is not kept."""
+        if key not in self._items:
+            return False
+        self._items.move_to_end(key)
+        return True
+
+    def put(self, key: str, value: ClipBands) -> bool:
+        """Keep ``value`` unless it alone exceeds the bound (then False), dropping the oldest clips as needed."""
+        if key in self._items:
+            self._drop(key)
+        size = value.nbytes
+        if size > self.limit:
+            return False
+        while self._items and self._bytes + size > self.limit:
+            self._drop(next(iter(self._items)))
+        self._items[key] = value
+        self._bytes += size
+        for t, fingerprint in enumerate(value.prints):
+            self._index.setdefault(fingerprint, []).append((key, t))
+        return True
+
+    def _drop(self, key: str) -> None:
+        value = self._items.pop(key)
+        self._bytes -= value.nbytes
+        for t, fingerprint in enumerate(value.prints):
+            places = self._index[fingerprint]
+            places.remove((key, t))
+            if not places:
+                del self._index[fingerprint]
+
+    def find(self, images: torch.Tensor) -> list[tuple[ClipBands, int] | None]:
+        """For each of the (B, 3, H, W) frames in [0, 1], the kept clip and frame index it is exactly, or None."""
+        found: list[tuple[ClipBands, int] | None] = []
+        for image, fingerprint in zip(images, image_prints(images), strict=True):
+            match = None
+            for key, t in self._index.get(fingerprint, ()):
+                entry = self._items[key]
+                if torch.equal(to_tensor(entry.frames[t:t + 1], image.device)[0], image):
+                    match = (entry, t)
+                    break
+            found.append(match)
+            if match is None:
+                self.misses += 1
+            else:
+                self.hits += 1
+        return found
+
+
 def model_fingerprint(model: torch.nn.Module) -> str:
     """A digest of a model's class and every parameter and buffer: two models share cached maps only if equal."""
     digest = hashlib.sha1(type(model).__name__.encode())
@@ -166,13 +276,18 @@ class AttentionObserver:
         input_norm: "imagenet" (the network's own standardisation of [0, 1] RGB, the default) or "dataset"
             (standardise with ``input_mean``/``input_std``, per RGB channel, as the reference environment does;
             needs a network that standardises with ``mean``/``std`` buffers, as MLNet and the light one do).
+        band_cache: where each clip's foveation pyramids are kept, made by :meth:`bottom_up`, so that a step
+            only collapses them at the fixations (the same foveated frames, bit for bit); None (the default)
+            builds the pyramid of the current frames at every step. Frames not found in it (or a clip too large
+            for it) are foveated from scratch.
     """
 
     def __init__(self, model: torch.nn.Module, fusion: str = "dynamic", rho: float = 0.97, margin: float = 0.5,
                  sigma: float | None = None, levels: int = 5, state_norm: bool = True,
                  cache: BottomUpCache | None = None, device: str | torch.device = "cpu", chunk: int = 16,
                  channels_last: bool = True, pyramid_filters: str = "project", foveation_weights: str = "analytic",
-                 input_norm: str = "imagenet", input_mean=None, input_std=None):
+                 input_norm: str = "imagenet", input_mean=None, input_std=None,
+                 band_cache: BandCache | None = None):
         if fusion not in FUSIONS:
             raise ValueError(f"fusion must be one of {FUSIONS}, got {fusion!r}")
         if input_norm not in INPUT_NORMS:
@@ -188,6 +303,10 @@ class AttentionObserver:
         self.input_norm = input_norm
         if input_norm == "dataset":
             self._set_dataset_norm(input_mean, input_std)
+        self.band_cache = band_cache
+        # What a clip's bands depend on besides its frames: the pyramid and the standardisation, not the network.
+        norm = "" if input_norm == "imagenet" else self.fingerprint.rsplit("-norm", 1)[1]
+        self._band_tag = f"bands-{levels}-{pyramid_filters}-{input_norm}{norm}-{self.device}"
 
     def _set_dataset_norm(self, mean, std) -> None:
         """Keep the dataset statistics and the network's own, to hand standardised frames to the network."""
@@ -236,6 +355,8 @@ class AttentionObserver:
     def bottom_up(self, frames: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
         """Bottom-up maps (T, 1, h, w) and features (T, C, h, w) of a clip's (T, H, W, 3) uint8 frames."""
         key = frames_key(frames, self.fingerprint) if self.cache is not None else None
+        if self.band_cache is not None and self.fusion != "bottom_up":
+            self._cache_bands(frames, key)
         cached = self.cache.get(key) if key else None
         if cached is not None:
             return cached[0].to(self.device), cached[1].to(self.device)
@@ -269,6 +390,48 @@ class AttentionObserver:
         if fixations is not None and self.fusion != "bottom_up":
             # As the reference, the standardised frame is foveated (the same as foveating first: the pyramid keeps
             # constants, so it commutes with per-channel standardisation up to rounding).
-            top_down, _ = self._network(self.foveator(self.standardise(images), fixations))
+            standardised = self.standardise(images)
+            if self.band_cache is None or images.dtype != torch.float32 or images.device != self.device:
+                foveated = self.foveator(standardised, fixations)
+            else:
+                foveated = self.foveator.collapse_at(*self._pyramid(images, standardised), fixations)
+            top_down, _ = self._network(foveated)
             fused = fuse(bottom_up, top_down, rho)
         return pool_state(fused, features, self.state_norm), fused
+
+    def _cache_bands(self, frames: np.ndarray, key: str | None) -> None:
+        """Split a clip's frames into foveation pyramids and keep them, unless kept already or too large."""
+        height, width = frames.shape[1:3]
+        key = hashlib.sha1(f"{key}/{self._band_tag}".encode()).hexdigest() if key else \
+            frames_key(frames, self._band_tag)
+        values = frames.shape[0] * frames.shape[3] * height * width
+        if self.band_cache.touch(key) or not self.band_cache.fits(
+                values * (4 * self.foveator.band_elements(height, width) / (height * width) + 1)):
+            return
+        # A copy: the frames are what a step's image is checked against, so they must not change with the clip's.
+        data = torch.tensor(np.ascontiguousarray(frames), device=self.device)
+        parts, prints = [], []
+        for i in range(0, len(data), self.chunk):
+            images = to_tensor(data[i:i + self.chunk], self.device)
+            parts.append(self.foveator.pyramid(self.standardise(images)))
+            prints += image_prints(images)
+        bands = [torch.cat([p[0][level] for p in parts]) for level in range(self.foveator.levels)]
+        self.band_cache.put(key, ClipBands(data, bands, torch.cat([p[1] for p in parts]), prints))
+
+    def _pyramid(self, images: torch.Tensor, standardised: torch.Tensor) -> tuple[list[torch.Tensor], torch.Tensor]:
+        """The foveation pyramid of each current frame: its kept bands, or computed now where none are kept."""
+        found = self.band_cache.find(images)
+        missing = [j for j, match in enumerate(found) if match is None]
+        if len(missing) == len(found):
+            return self.foveator.pyramid(standardised)
+        fresh = self.foveator.pyramid(standardised[missing]) if missing else None
+        rows: list[tuple[list[torch.Tensor], torch.Tensor]] = []
+        for j, match in enumerate(found):
+            if match is None:
+                k = missing.index(j)
+                rows.append(([band[k:k + 1] for band in fresh[0]], fresh[1][k:k + 1]))
+            else:
+                entry, t = match
+                rows.append(([band[t:t + 1] for band in entry.bands], entry.lowpass[t:t + 1]))
+        bands = [torch.cat([row[0][level] for row in rows]) for level in range(self.foveator.levels)]
+        return bands, torch.cat([row[1] for row in rows])

@@ -57,6 +57,7 @@ __all__ = [
     "FOVEATION_WEIGHTS",
     "PYRAMID_FILTERS",
     "Foveator",
+    "band_memory_factor",
     "band_weights",
     "binomial_taps",
     "blur",
@@ -66,6 +67,7 @@ __all__ = [
     "foveate_per_sample",
     "laplacian_pyramid",
     "level_sizes",
+    "pyramid_elements",
     "pyr_down",
     "pyr_up",
     "reference_band_weights",
@@ -245,6 +247,26 @@ def level_sizes(height: int, width: int, levels: int, filters: str = "project") 
     return sizes
 
 
+def pyramid_elements(height: int, width: int, levels: int, filters: str = "project") -> int:
+    """Values per channel that the ``levels`` bands and the low-pass residual of an H x W image hold.
+
+    Over ``H * W`` this is the pyramid's memory in units of the image's (:func:`band_memory_factor`): each level
+    is a quarter of the previous one, so it is about 4/3. With 5 levels and the project's filters it is exactly
+    4/3 for 120x288 (46 080 / 34 560), 1.3330 for 480x640 (409 500 / 307 200: the residual, 15x20, is less than
+    a third of the last band), 1.3335 for 48x112 and up to 1.36 for small odd sizes (``ceil`` rounds up: 1.3590
+    for 37x53). The reference filters (``floor``) give at most as much (1.3326 for 120x288, 1.3141 for 37x53).
+    """
+    sizes = level_sizes(height, width, levels, filters)
+    extra = 1 if filters == "project" else 0
+    h, w = sizes[-1]
+    return sum(a * b for a, b in sizes) + ((h + extra) // 2) * ((w + extra) // 2)
+
+
+def band_memory_factor(height: int, width: int, levels: int = 5, filters: str = "project") -> float:
+    """The pyramid's memory over the image's, in the same dtype: :func:`pyramid_elements` / (H * W)."""
+    return pyramid_elements(height, width, levels, filters) / (height * width)
+
+
 def _axis_gaussian(centre: Tensor, length: int, scale: int, sigma: float, shift: float = 0.0) -> Tensor:
     """exp(-(k * scale + shift - centre)^2 / (2 sigma^2)) for k in range(length): (B,) centres -> (B, length)."""
     positions = torch.arange(length, dtype=centre.dtype, device=centre.device) * scale
@@ -337,6 +359,7 @@ def _checked_fixations(images: Tensor, fixations: Tensor) -> Tensor:
     """Validate (B, 2) fixations and clamp them into the image: x to [0, W-1], y to [0, H-1] (pixels).
 
     Returns them in the images' dtype and device. +-inf clamps to the edge like any other outside value.
+    ``images`` only lends its shape, dtype and device (a pyramid's finest band serves as well).
     """
     batch, _, height, width = images.shape
     if not isinstance(fixations, Tensor) or fixations.ndim != 2 or fixations.shape[1] != 2:
@@ -402,21 +425,53 @@ class Foveator(torch.nn.Module):
         """
         _check_images(images)
         fix = _checked_fixations(images, fixations)
+        bands, lowpass = self.pyramid(images)
+        return self._collapse(bands, lowpass, fix, weights_one)
+
+    def pyramid(self, images: Tensor) -> tuple[list[Tensor], Tensor]:
+        """The Laplacian bands (finest first) and low-pass residual that :meth:`forward` splits ``images`` into.
+
+        They do not depend on the fixation, so they can be computed once per frame and kept; a frame's bands do
+        not depend on the other frames of the batch nor on the memory layout, so they can be computed in any
+        batch and gathered later. :meth:`collapse_at` finishes the foveation.
+        """
+        _check_images(images)
         taps = self.taps.to(device=images.device, dtype=images.dtype)
         if self.filters == "reference" and min(images.shape[-2:]) < 2**self.levels:
             raise ValueError(f"the reference filters halve each side (rounding down) {self.levels} times: the "
                              f"images need H, W >= {2**self.levels}, got {tuple(images.shape[-2:])}")
-        bands, lowpass = laplacian_pyramid(images, self.levels, taps, self.filters)
+        return laplacian_pyramid(images, self.levels, taps, self.filters)
+
+    def collapse_at(self, bands: Sequence[Tensor], lowpass: Tensor, fixations: Tensor,
+                    weights_one: bool = False) -> Tensor:
+        """Foveate from a pyramid made by :meth:`pyramid`: weight each band at the (B, 2) fixations and collapse.
+
+        The result is bit for bit ``forward(images, fixations)`` of the images the pyramid was made of: the same
+        clamping, the same weights and the same floating-point operations in the same order.
+        """
+        if len(bands) != self.levels:
+            raise ValueError(f"expected {self.levels} bands, got {len(bands)}")
+        _check_images(bands[0])
+        return self._collapse(bands, lowpass, _checked_fixations(bands[0], fixations), weights_one)
+
+    def _collapse(self, bands: Sequence[Tensor], lowpass: Tensor, fix: Tensor, weights_one: bool) -> Tensor:
+        """Weights at the clamped fixations ``fix`` and the weighted collapse (``bands[0]`` has the frame's size)."""
+        finest = bands[0]
+        taps = self.taps.to(device=finest.device, dtype=finest.dtype)
         weights = None
         if not weights_one:
-            height, width = images.shape[-2:]
+            height, width = finest.shape[-2:]
             sigma = default_sigma(height, width) if self.sigma is None else self.sigma
             sizes = [band.shape[-2:] for band in bands]
             if self.weights == "analytic":
                 weights = band_weights(fix, sizes, sigma, self.filters)
             else:
-                weights = reference_band_weights(fix, sizes, self._bank(height, width, sigma, images))
+                weights = reference_band_weights(fix, sizes, self._bank(height, width, sigma, finest))
         return collapse(bands, lowpass, weights, taps, self.filters)
+
+    def band_elements(self, height: int, width: int) -> int:
+        """Values per channel of one H x W frame's pyramid (every band and the low-pass residual)."""
+        return pyramid_elements(height, width, self.levels, self.filters)
 
     def _bank(self, height: int, width: int, sigma: float, like: Tensor) -> list[Tensor]:
         """The reference weight maps for this image size, built on first use and kept (a few per size)."""
