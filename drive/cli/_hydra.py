@@ -63,3 +63,45 @@ def user_errors():
     except (DatasetError, OutputRefused, PreflightError, CheckpointError) as err:
         print(f"error: {err}", file=sys.stderr)
         sys.exit(2)
+
+
+def resume_overrides(cfg, overrides: list[str]) -> dict:
+    """The command line's overrides besides ``resume=`` as {key: composed value}, for the learner's resume
+    (which applies the safe ones and refuses the rest). A group override (``logger=none``) gives the group."""
+    from omegaconf import DictConfig
+
+    chosen = {}
+    for item in overrides:
+        key = item.split("=", 1)[0].lstrip("+~").replace("/", ".")
+        if key == "resume":
+            continue
+        value = OmegaConf.select(cfg, key)
+        chosen[key] = OmegaConf.to_container(value) if isinstance(value, DictConfig) else value
+    return chosen
+
+
+def run_learner(cfg, schema: type, resume, train, tensorboard=lambda config: True) -> float:
+    """What every learner's Hydra app does: the typed config, the run folder (the resumed run's own, with its
+    saved config and the safe overrides), TensorBoard when ``tensorboard(config)``, the run, its results
+    printed. Returns the validation value of the selection metric (what a Hydra sweeper optimises)."""
+    import logging
+
+    from hydra.core.hydra_config import HydraConfig
+    from torch.utils.tensorboard import SummaryWriter
+
+    logging.getLogger("drive").setLevel(logging.INFO)
+    config = to_schema(schema, cfg)
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    with user_errors():
+        if config.resume:  # continue an interrupted run in its own folder, with its own saved config
+            run_dir = Path(config.resume)
+            config = resume(run_dir, resume_overrides(cfg, HydraConfig.get().overrides.task))
+        if tensorboard(config):
+            with SummaryWriter(run_dir / "tb") as writer:
+                summary = train(config, run_dir, writer)
+        else:
+            summary = train(config, run_dir)
+    print((run_dir / "results.md").read_text())
+    print(f"results: {run_dir / 'results.json'}; checkpoints: {run_dir / 'checkpoints'}")
+    value = summary["val"].get(config.train.select_metric)
+    return float("nan") if value is None else float(value)
