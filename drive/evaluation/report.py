@@ -96,6 +96,8 @@ def evaluate_dump(dump: dict, protocols: list[str], baselines: list[str] = (), b
             continue
         systems[name] = baseline_scores(name, dump, seed)
     fixation_args = {k: dump[k] for k in ("fixations", "gt_fixations", "gt_fixation_mask") if k in dump}
+    if "fixations" in dump and not all(np.isfinite(f).all() for f in dump["fixations"]):
+        fixation_args = {}  # a scorer without fixations (a probe writes NaN): no fixation metrics
     results: dict[str, dict[str, dict]] = {}
     for system, scores in systems.items():
         results[system] = {}

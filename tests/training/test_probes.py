@@ -83,3 +83,14 @@ def test_the_kinematics_probe_with_onset_labels_needs_no_saliency_network(tiny_r
     dump = np.load(tmp_path / "test_scores.npz")
     assert {"onsets", "cues", "near_miss_onsets"} <= set(dump.files)  # the oracles can score the same clips
     assert ((dump["onsets"] >= 0) == (dump["labels"] == 1)).all()
+
+
+def test_drive_eval_scores_a_probe_dump_beside_the_oracles(tiny_root, tiny_saliency, tmp_path):
+    from drive.evaluation.report import evaluate_dump, load_dump
+
+    cfg = config(tiny_root, tiny_saliency)
+    cfg.train.epochs = 1
+    train_probe(cfg, tmp_path)
+    results = evaluate_dump(load_dump(tmp_path / "test_scores.npz"), ["corrected"], ["random", "onset_oracle"])
+    assert {"model", "random", "onset_oracle"} <= set(results)
+    assert "fixation_distance" not in results["model"]["corrected"]  # a probe has no fixations to score
