@@ -34,11 +34,11 @@ from ..agent.losses import anticipation_loss
 from ..env import EnvConfig, make_observer
 from ..evaluation.protocols import evaluate
 from ..vision.attention import to_tensor
-from .episodes import EVENT_KEYS, event_step, save_scores
+from .episodes import EVENT_KEYS, event_step
 from .preflight import PreflightError, data_problems, device_problems, env_problems, saliency_model_problems
 from .rl import check_finite
 from .saliency import DataConfig, SaliencyModelConfig, build_model, ensure_data, open_split, resolve_device
-from .workspace import Workspace, saved_config
+from .workspace import ScheduleConfig, Workspace, limit_clips, saved_config
 
 log = logging.getLogger("drive.training.probes")
 
@@ -62,16 +62,11 @@ class ProbeSettings:
 
 
 @dataclass
-class ProbeLoop:
+class ProbeLoop(ScheduleConfig):
     """The probe's schedule and selection (the ``train`` config node)."""
 
     epochs: int = 30
-    protocol: str = "corrected"
-    select_metric: str = "auc_video"
     keep_checkpoints: int = 2
-    max_train_clips: int | None = None
-    max_val_clips: int | None = None
-    max_test_clips: int | None = None
 
 
 @dataclass
@@ -214,11 +209,9 @@ class ProbeWorkspace(Workspace):
             self.optimizer.load_state_dict(resumed["loop"]["optimizer"])
 
     def _load(self, role: str, split: str, limit: int | None, observer) -> _Split:
-        dataset = open_split(self.cfg.data, split, train=role == "train")
-        indices = range(len(dataset)) if limit is None or limit >= len(dataset) else \
-            np.linspace(0, len(dataset) - 1, limit).astype(int).tolist()
+        dataset = limit_clips(open_split(self.cfg.data, split, train=role == "train"), limit)
         rows, events = [], {key: [] for key in EVENT_KEYS}
-        for i in tqdm(indices, desc=f"{role} features", unit="clip", leave=False):
+        for i in tqdm(range(len(dataset)), desc=f"{role} features", unit="clip", leave=False):
             clip = dataset[i]
             for key, name in EVENT_KEYS.items():
                 events[key].append(event_step(clip.meta, name))
@@ -285,9 +278,6 @@ class ProbeWorkspace(Workspace):
 
     def load_model(self, payload: dict) -> None:
         self.model.load_state_dict(payload["probe"])
-
-    def write_outputs(self, played: dict) -> None:
-        save_scores(self.run_dir / "test_scores.npz", played)
 
 
 def _pad(features: list[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:

@@ -26,7 +26,7 @@ from ..agent import AgentConfig, ReplayBuffer, build_agent
 from ..env import BatchDashCamEnv, EnvConfig, make_observer
 from ..evaluation.protocols import evaluate
 from .checkpoints import keep_last, save_checkpoint
-from .episodes import play_dataset, save_scores
+from .episodes import play_dataset
 from .preflight import check_train
 from .rollout import NonFiniteError, collect_step, start
 from .saliency import (
@@ -39,7 +39,7 @@ from .saliency import (
     train_saliency,
 )
 from .saliency import build_model as build_saliency
-from .workspace import Workspace, latest_epoch_checkpoint, saved_config
+from .workspace import ScheduleConfig, Workspace, latest_epoch_checkpoint, limit_clips, saved_config
 
 log = logging.getLogger("drive.training")
 
@@ -47,25 +47,15 @@ log = logging.getLogger("drive.training")
 
 
 @dataclass
-class LoopConfig:
-    """The RL training schedule."""
+class LoopConfig(ScheduleConfig):
+    """The RL training schedule. An epoch plays about every training clip once (in batches of ``env_batch``)."""
 
-    epochs: int = 3
-    """An epoch plays about every training clip once (in batches of ``env_batch``)."""
     env_batch: int = 4
     """Clips stepped together by the batched environment."""
     start_steps: int = 256
     """Transitions collected with uniformly random actions before the first update (at most half of the first
     epoch's, so that learning starts in it)."""
     eval_batch: int = 8
-    max_train_clips: int | None = None
-    max_val_clips: int | None = None
-    max_test_clips: int | None = None
-    protocol: str = "corrected"
-    """Evaluation protocol for validation and test (see drive.evaluation.protocols)."""
-    select_metric: str = "auc_video"
-    """Validation metric that picks the best checkpoint (higher is better)."""
-    keep_checkpoints: int = 3
     checkpoint_every_updates: int = 0
     """Also write ``agent_update_NNNNNNNN.pt`` (agent, optimizers, RNG states, counters, config) every N updates;
     0: only at epoch ends. Runs resume from the epoch checkpoints."""
@@ -107,14 +97,6 @@ class TrainConfig:
     """Deterministic torch kernels: the same seed on CPU gives the same run."""
     resume: str | None = None
     """A run folder to continue from its newest epoch checkpoint (its saved config is used)."""
-
-
-def _limit(dataset, count: int | None):
-    """At most ``count`` clips, evenly spaced over the split: lists are often sorted by label, and the first N
-    clips could all be accidents."""
-    if count is None or count >= len(dataset):
-        return dataset
-    return torch.utils.data.Subset(dataset, np.linspace(0, len(dataset) - 1, count).astype(int).tolist())
 
 
 def saliency_model(cfg: TrainConfig, run_dir: Path, device):
@@ -186,9 +168,9 @@ class RLWorkspace(Workspace):
     def setup(self, resumed: dict | None) -> None:
         cfg, device, run_dir = self.cfg, self.device, self.run_dir
         self.splits = {
-            "train": _limit(open_split(cfg.data, cfg.data.train_split, train=True), cfg.train.max_train_clips),
-            "val": _limit(open_split(cfg.data, cfg.data.val_split), cfg.train.max_val_clips),
-            "test": _limit(open_split(cfg.data, cfg.data.test_split), cfg.train.max_test_clips),
+            "train": limit_clips(open_split(cfg.data, cfg.data.train_split, train=True), cfg.train.max_train_clips),
+            "val": limit_clips(open_split(cfg.data, cfg.data.val_split), cfg.train.max_val_clips),
+            "test": limit_clips(open_split(cfg.data, cfg.data.test_split), cfg.train.max_test_clips),
         }
         if resumed is not None:  # the saliency network of the interrupted run, not a new pretraining
             cfg.saliency.checkpoint = resumed["saliency_checkpoint"]
@@ -265,9 +247,6 @@ class RLWorkspace(Workspace):
 
     def load_model(self, payload: dict) -> None:
         self.agent.restore(payload["agent"])
-
-    def write_outputs(self, played: dict) -> None:
-        save_scores(self.run_dir / "test_scores.npz", played)
 
 
 def train(cfg: TrainConfig, run_dir: str | Path, writer=None) -> dict:

@@ -9,6 +9,7 @@ run follows:
 
     preflight -> setup (resuming from the newest intact epoch checkpoint) -> for each epoch: train, validate,
     keep the best on validation, write the resumable checkpoint -> test the best once -> results.json / .md
+    and the score dump test_scores.npz
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ import logging
 import math
 import re
 import time
-from dataclasses import asdict
+from abc import ABC, abstractmethod
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from tqdm import tqdm
@@ -26,6 +28,7 @@ from tqdm import tqdm
 from ..data.video import atomic_write_text
 from ..seeding import restore_rng_states, rng_states, seed_everything
 from .checkpoints import CheckpointError, code_version, keep_last, load_checkpoint, machine_info, save_checkpoint
+from .episodes import save_scores
 from .rollout import NonFiniteError
 
 log = logging.getLogger("drive.training")
@@ -38,12 +41,40 @@ RESUMABLE = ("train.epochs", "train.keep_checkpoints", "train.checkpoint_every_u
              "logger.tensorboard")
 
 
-class Workspace:
+@dataclass
+class ScheduleConfig:
+    """What the run skeleton reads of every learner's ``train`` node; a learner's schedule extends it."""
+
+    epochs: int = 3
+    max_train_clips: int | None = None
+    """At most this many clips of each split, evenly spaced over it (see :func:`limit_clips`); None: all."""
+    max_val_clips: int | None = None
+    max_test_clips: int | None = None
+    protocol: str = "corrected"
+    """Evaluation protocol for validation and test (see drive.evaluation.protocols)."""
+    select_metric: str = "auc_video"
+    """Validation metric that picks the best checkpoint (higher is better)."""
+    keep_checkpoints: int = 3
+
+
+def limit_clips(dataset, count: int | None):
+    """At most ``count`` clips, evenly spaced over the split: lists are often sorted by label, and the first N
+    clips could all be accidents."""
+    import numpy as np
+    import torch
+
+    if count is None or count >= len(dataset):
+        return dataset
+    return torch.utils.data.Subset(dataset, np.linspace(0, len(dataset) - 1, count).astype(int).tolist())
+
+
+class Workspace(ABC):
     """One training run in ``run_dir``. ``cfg`` has ``seed``, ``deterministic``, ``resume`` and a ``train`` node
     with ``epochs``, ``protocol``, ``select_metric`` and ``keep_checkpoints``.
 
     Checkpoints are ``checkpoints/<kind>_epoch_NNN.pt`` (resumable: model, loop state, history, RNG states) and
-    ``checkpoints/best.pt`` (the epoch best on validation, which the test scores)."""
+    ``checkpoints/best.pt`` (the epoch best on validation, which the test scores); the test's score dump is
+    ``test_scores.npz``."""
 
     kind = "agent"
     """Checkpoint kind and file prefix."""
@@ -58,35 +89,33 @@ class Workspace:
 
     # -- what a learner supplies ------------------------------------------------------------------------------
 
+    @abstractmethod
     def preflight(self) -> None:
         """Check the config and the data in seconds, before any compute; raise on any problem."""
 
+    @abstractmethod
     def setup(self, resumed: dict | None) -> None:
         """Build data, models and loop state; with ``resumed`` (an epoch checkpoint) put them back as saved."""
-        raise NotImplementedError
 
+    @abstractmethod
     def train_epoch(self, epoch: int) -> dict:
         """Train for one epoch; return the numbers to keep in the epoch's record (e.g. ``train_reward``)."""
-        raise NotImplementedError
 
+    @abstractmethod
     def score(self, split: str) -> tuple[dict, dict]:
         """(metrics, what was played) of the current model on ``split`` ("val" or "test")."""
-        raise NotImplementedError
 
+    @abstractmethod
     def model_state(self, epoch: int) -> dict:
         """What every checkpoint holds about the model: enough to rebuild, evaluate or predict with it."""
-        raise NotImplementedError
 
     def loop_state(self) -> dict:
         """What resuming needs beyond the model (buffers, env positions); kept in epoch checkpoints only."""
         return {}
 
+    @abstractmethod
     def load_model(self, payload: dict) -> None:
         """Put a checkpoint's model back (the best one, before the test)."""
-        raise NotImplementedError
-
-    def write_outputs(self, played: dict) -> None:
-        """Extra files from the test pass (e.g. a score dump)."""
 
     # -- the skeleton ---------------------------------------------------------------------------------------
 
@@ -154,7 +183,7 @@ class Workspace:
                    "wall_seconds": time.perf_counter() - started}
         atomic_write_text(self.run_dir / "results.json", json.dumps(summary, indent=2))
         atomic_write_text(self.run_dir / "results.md", results_table(summary))
-        self.write_outputs(played)
+        save_scores(self.run_dir / "test_scores.npz", played)  # what drive-eval and the results table read
         return summary
 
     def log_metrics(self, section: str, metrics: dict, step: int) -> None:

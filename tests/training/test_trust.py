@@ -344,3 +344,14 @@ def test_an_event_oracle_asked_for_on_a_dump_without_events_is_an_error(tmp_path
              toas=np.array([1, -1]), fps=np.array([5.0, 5.0]), video_ids=np.array(["a", "b"]))
     assert eval_main([str(dump), "--baselines", "onset_oracle", "--out", str(tmp_path / "eval")]) == 2
     assert "onset_oracle needs the dump's onsets" in capsys.readouterr().err
+
+
+def test_a_learner_must_supply_every_hook_of_the_run_skeleton():
+    from drive.training.workspace import Workspace
+
+    class Partial(Workspace):
+        def preflight(self):
+            pass
+
+    with pytest.raises(TypeError, match="abstract"):
+        Partial(None, "unused")
