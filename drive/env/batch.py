@@ -38,6 +38,7 @@ class Episode:
     gt_fixations: torch.Tensor  # (T, 2) pixels
     gt_mask: torch.Tensor  # (T,) bool
     box: torch.Tensor  # (4,) content box (top, left, rows, cols)
+    fixation_scale: np.ndarray  # (2,) box / frame, (cols / W, rows / H): action units -> frame units
     t: int = 0
     state: torch.Tensor | None = None  # (D,) the observation of frame t
     fused: torch.Tensor | None = None  # (1, h, w) the fused saliency of frame t
@@ -101,6 +102,7 @@ class BatchDashCamEnv:
             gt_fixations=torch.as_tensor(clip.fixations, dtype=torch.float32, device=self.device),
             gt_mask=torch.as_tensor(clip.fixation_mask, device=self.device),
             box=torch.tensor(box, dtype=torch.float32, device=self.device),
+            fixation_scale=np.array([box[3] / width, box[2] / height], np.float32),
         )
 
     def _first_observation(self, episode: Episode) -> None:
@@ -224,16 +226,6 @@ class BatchDashCamEnv:
     def _states(self) -> np.ndarray:
         return torch.stack([e.state for e in self.episodes]).cpu().numpy().astype(np.float32)
 
-    def _fixation_scale(self) -> np.ndarray:
-        """(B, 2) content box over frame, (cols / W, rows / H): turns a distance in action units (which span the
-        picture) into one in frame units (which the fixation reward and the fixation loss use)."""
-        out = np.empty((self.batch_size, 2), np.float32)
-        for slot, e in enumerate(self.episodes):
-            height, width = e.clip.size
-            _, _, rows, cols = (float(v) for v in e.box.tolist())
-            out[slot] = (cols / width, rows / height)
-        return out
-
     def _info(self, score=None, fixation=None, rho=None, rewards=None) -> dict:
         """Per-slot arrays describing the step just taken (score, fixation in pixels, rho, time in seconds) and the
         clip (label, toa as a step index and ``toa_time`` in seconds, -1 for negatives), with the ground-truth
@@ -258,7 +250,9 @@ class BatchDashCamEnv:
             "gt_fixation_mask": torch.stack([e.gt_mask[min(e.t + 1, e.length - 1)] for e in episodes]).cpu().numpy()
             & supervised,
             "toa_time": np.array([e.toa / e.clip.fps if e.toa >= 0 else -1.0 for e in episodes], np.float32),
-            "fixation_scale": self._fixation_scale(),
+            # content box over frame per slot: turns a distance in action units (which span the picture) into
+            # one in frame units (which the fixation reward and the fixation loss use)
+            "fixation_scale": np.stack([e.fixation_scale for e in episodes]),
         }
         if score is not None:
             info.update(score=score.cpu().numpy(), fixation=fixation.cpu().numpy(), rho=rho.cpu().numpy(),

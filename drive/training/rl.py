@@ -107,7 +107,7 @@ def saliency_model(cfg: TrainConfig, run_dir: Path, device):
                                 epochs=cfg.pretrain.epochs, loss=cfg.pretrain.loss,
                                 max_train_clips=cfg.pretrain.max_clips, max_val_clips=cfg.pretrain.max_clips)
     stage.data = DataConfig(**{**asdict(cfg.data), "test_split": None})
-    summary = train_saliency(stage, run_dir / "saliency", resume=bool(cfg.resume))
+    summary = train_saliency(stage, run_dir / "saliency", resume=bool(cfg.resume), preflight=False)
     log.info("saliency network pretrained: val CC %.3f", summary["best"]["val"]["cc"])
     return build_saliency(SaliencyModelConfig(checkpoint=summary["best_checkpoint"])).to(device)
 

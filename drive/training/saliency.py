@@ -221,15 +221,18 @@ def latest_saliency_checkpoint(run_dir: str | Path) -> tuple[Path, dict] | None:
     return None
 
 
-def train_saliency(cfg: SaliencyTrainConfig, run_dir: str | Path, writer=None, resume: bool = False) -> dict:
+def train_saliency(cfg: SaliencyTrainConfig, run_dir: str | Path, writer=None, resume: bool = False,
+                   preflight: bool = True) -> dict:
     """Train, validate every epoch, checkpoint; return (and write ``metrics.json``) the history and the best.
 
     With ``resume`` a run folder that already holds epoch checkpoints continues after the newest intact one (a
-    pretraining killed at any point), with the model, optimizer, history and RNG states it had.
+    pretraining killed at any point), with the model, optimizer, history and RNG states it had. ``preflight``
+    False skips the config and data checks, for a caller that has made them (drive-train's pretraining stage).
     """
     run_dir = Path(run_dir)
     seed_everything(cfg.seed, cfg.deterministic)
-    check_saliency(cfg, prepare=ensure_data)
+    if preflight:  # drive-train's own preflight has checked its pretraining stage already
+        check_saliency(cfg, prepare=ensure_data)
     device = resolve_device(cfg.device)
     train_set = open_split(cfg.data, cfg.data.train_split, train=True)
     val_set = open_split(cfg.data, cfg.data.val_split)
