@@ -30,13 +30,15 @@ from torch import nn
 from . import losses
 from .config import CRITIC_FREE, AgentConfig
 from .networks import GaussianHead, StateDecoder, StateEncoder, TwinQ, init_weights_
+from .optim import LeanAdam
 
 Hidden = tuple[torch.Tensor, torch.Tensor] | None
 
 
 def adam(params, lr: float, weight_decay: float = 0.0) -> torch.optim.Adam:
-    """Adam with the fused kernel (one call per step for all tensors; tiny networks are overhead-bound)."""
-    return torch.optim.Adam(params, lr=lr, weight_decay=weight_decay, fused=True)
+    """Adam with the fused kernel (one call per step for all tensors; tiny networks are overhead-bound) and the
+    per-step bookkeeping cached (:class:`drive.agent.optim.LeanAdam`, bit for bit torch's fused Adam)."""
+    return LeanAdam(params, lr=lr, weight_decay=weight_decay)
 
 
 class SACAgent(nn.Module):
@@ -124,19 +126,25 @@ class SACAgent(nn.Module):
 
     # -- the policy -----------------------------------------------------------------------------------------
 
-    def _head_inputs(self, state: torch.Tensor) -> list[torch.Tensor]:
+    def _head_inputs(self, state: torch.Tensor, latent: torch.Tensor | None = None) -> list[torch.Tensor]:
+        """What each head reads; ``latent`` is ``encoder(state)`` when the caller has it already."""
         if self.encoder is not None:
-            latent = self.encoder(state).detach()  # SAC-AE: the actor reads the shared latent but never trains it
+            if latent is None:
+                latent = self.encoder(state)
+            latent = latent.detach()  # SAC-AE: the actor reads the shared latent but never trains it
             return [latent] * len(self.heads)
         if self.config.layout == "drive":
             half = self.obs_dim // 2
             return [state[:, :half], state[:, half:]]
         return [state]
 
-    def policy(self, state: torch.Tensor, hidden: Hidden = None, deterministic: bool = False):
-        """Actions in (-1, 1) (B, A), their log-probability (B, 1), the deterministic actions, the new hidden."""
+    def policy(self, state: torch.Tensor, hidden: Hidden = None, deterministic: bool = False,
+               latent: torch.Tensor | None = None):
+        """Actions in (-1, 1) (B, A), their log-probability (B, 1), the deterministic actions, the new hidden.
+
+        ``latent``: ``encoder(state)`` if already computed (it is read detached), so it is not computed twice."""
         actions, means, log_prob, new_hidden = [], [], 0.0, None
-        for i, (head, x) in enumerate(zip(self.heads, self._head_inputs(state), strict=True)):
+        for i, (head, x) in enumerate(zip(self.heads, self._head_inputs(state, latent), strict=True)):
             action, lp, mean, h = head.sample(x, hidden if i == 0 else None, deterministic)
             actions.append(action)
             means.append(mean)
@@ -169,14 +177,16 @@ class SACAgent(nn.Module):
         hidden = self._stored_hidden(batch)
         if self.has_critic:
             logs["loss/critic"] = self._update_critic(batch, hidden)
+        latent = None  # encoder(obs) with its graph, from the actor step, for the autoencoder step to reuse
         if not self.has_critic or self.updates % self.config.actor_update_interval == 0:
-            logs.update(self._update_actor(batch, hidden))
+            actor_logs, latent = self._update_actor(batch, hidden)
+            logs.update(actor_logs)
         if self.has_critic and self.updates % self.config.target_update_interval == 0:
             losses.soft_update(self.critic_target, self.critic, self.config.tau)
             if self.encoder is not None:
                 losses.soft_update(self.encoder_target, self.encoder, self.config.tau)
         if self.encoder is not None:
-            logs["loss/autoencoder"] = self._update_autoencoder(batch["obs"])
+            logs["loss/autoencoder"] = self._update_autoencoder(batch["obs"], latent)
         logs["train/alpha"] = self.alpha
         return logs
 
@@ -194,29 +204,34 @@ class SACAgent(nn.Module):
 
     def _update_critic(self, batch, hidden: Hidden) -> float:
         cfg = self.config
+        critic_input = self._critic_input(batch["obs"])  # with its graph: the TD loss trains the encoder
         with torch.no_grad():
             next_hidden = None
             if self.recurrent:  # the hidden state after s_t is the one the policy carries into s_{t+1}
-                next_hidden = self.heads[0](self._head_inputs(batch["obs"])[0], hidden)[2]
+                next_hidden = self.heads[0](self._head_inputs(batch["obs"], critic_input)[0], hidden)[2]
             next_action, next_log_prob, _, _ = self.policy(batch["next_obs"], next_hidden)
             next_q1, next_q2 = self.critic_target(self._critic_input(batch["next_obs"], target=True), next_action)
             target = losses.td_target(batch["reward"][:, None], batch["terminated"][:, None], next_q1, next_q2,
                                       next_log_prob, self.alpha, cfg.gamma)
-        q1, q2 = self.critic(self._critic_input(batch["obs"]), self.to_unit(batch["action"]))
+        q1, q2 = self.critic(critic_input, self.to_unit(batch["action"]))
         loss = losses.critic_loss(q1, q2, target)
         self.critic_optim.zero_grad(set_to_none=True)
         loss.backward()
         self.critic_optim.step()
         return loss.item()
 
-    def _update_actor(self, batch, hidden: Hidden) -> dict[str, float]:
+    def _update_actor(self, batch, hidden: Hidden) -> tuple[dict[str, float], torch.Tensor | None]:
+        """The policy (and temperature) step. Returns its logs and ``encoder(obs)`` with its graph (None without
+        an encoder): this step moves neither the encoder nor what it reads, so the autoencoder step reuses it."""
         cfg, logs = self.config, {}
-        action, log_prob, mean, _ = self.policy(batch["obs"], hidden)
+        latent = self.encoder(batch["obs"]) if self.encoder is not None else None
+        action, log_prob, mean, _ = self.policy(batch["obs"], hidden, latent=latent)
         total = torch.zeros((), device=self.device)
         if self.has_critic:
-            latent = self._critic_input(batch["obs"]).detach()  # the actor does not train the encoder
+            # the actor does not train the encoder: Q reads the latent detached
+            q_input = latent.detach() if latent is not None else batch["obs"]
             self.critic.requires_grad_(False)  # Q only passes the gradient on to the action here
-            q1, q2 = self.critic(latent, action)
+            q1, q2 = self.critic(q_input, action)
             self.critic.requires_grad_(True)
             rl = losses.actor_loss(log_prob, q1, q2, self.alpha)
             total = total + (rl if cfg.actor_rl_gradient else rl.detach())
@@ -250,10 +265,12 @@ class SACAgent(nn.Module):
             self.alpha_optim.step()
             with torch.no_grad():  # alpha >= alpha_0: clamp log alpha itself so the floor also holds for Adam
                 self.log_alpha.clamp_(min=math.log(cfg.alpha_min))
-        return logs
+        return logs, latent
 
-    def _update_autoencoder(self, state: torch.Tensor) -> float:
-        latent = self.encoder(state)
+    def _update_autoencoder(self, state: torch.Tensor, latent: torch.Tensor | None = None) -> float:
+        """One RAE step; ``latent`` is ``encoder(state)`` under the current encoder when the caller has it."""
+        if latent is None:
+            latent = self.encoder(state)
         loss = losses.rae_loss(state, self.decoder(latent), latent, self.config.latent_lambda)
         self.ae_optim.zero_grad(set_to_none=True)
         loss.backward()
