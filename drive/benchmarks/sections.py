@@ -239,47 +239,83 @@ def _sb3_updates(updates: int, device: torch.device):
     return lambda: model.train(gradient_steps=updates, batch_size=BATCH)
 
 
+TRAINING_VARIANTS = {
+    "default": {},
+    "large_batch": {"updates_per_step": 1, "batch_size": 256},
+}
+"""The update settings the training section times side by side: DRIVE's (``updates_per_step`` 4 of batch 64
+per batched step of 4 clips, one update per transition) and one update of 256 per batched step (the same
+transitions sampled per env step, a quarter of the updates; ``agent.updates_per_step=1 agent.batch_size=256``)."""
+
+
 def training(setting_name: str, device: str = "cpu", repeats: int = 3, steps: int = 8, quick: bool = False) -> dict:
-    """End-to-end SAC training throughput: env steps/s including the agent's updates (DRIVE's sac_rae, its
-    ``updates_per_step``), through the training loop's own step function, with the bottom-up cache warm as it
-    is after the first epoch. Beside it, the env alone in the same run, so the share of the updates shows."""
+    """End-to-end SAC training throughput: env steps/s including the agent's updates (DRIVE's sac_rae), through
+    the training loop's own step function, with the bottom-up cache warm as it is after the first epoch, for each
+    update setting of :data:`TRAINING_VARIANTS` and with the band cache (each clip's foveation pyramids kept:
+    warm here, as in a run whose clips all fit the cache). Beside them, the env alone in the same run, so the
+    share of the updates shows."""
     s, dev = setting(setting_name, quick), torch.device(device)
     repeats, steps = s.repeats(repeats), s.steps(steps)
     seed_everything(0)
     model = build_saliency_model(s.model).to(dev).eval()
-    env_cfg = EnvConfig()
-    observer = AttentionObserver(model, cache=BottomUpCache(4096), device=dev)
     dataset = benchmark_clips(s, 2 * s.batch)
-    env = BatchDashCamEnv(dataset, observer, env_cfg, batch_size=s.batch, autoreset=True)
-    cfg = TrainConfig(env=env_cfg, agent=AgentConfig(), train=LoopConfig(env_batch=s.batch))
-    agent = build_agent(cfg.agent, env.state_dim, -np.ones(3), np.ones(3), device=dev)
-    buffer = ReplayBuffer(10_000, env.state_dim, 3, cfg.agent.hidden_size if agent.recurrent else 0,
-                          generator=torch.Generator().manual_seed(0))
-    rollout = start(env, agent, seed=0)
-    state = {"rollout": rollout, "transitions": 0}
-    # Random steps over every clip (twice: the buffer must hold a batch), so the cache is warm and updates run.
-    fill = max(2 * (s.frames - 1), -(-cfg.agent.batch_size // s.batch))
-    state["rollout"], state["transitions"], _ = sac_steps(cfg, env, agent, buffer, rollout, 0, fill,
-                                                          warmup=10**9, progress=False)
-
-    def train_steps():
-        state["rollout"], state["transitions"], _ = sac_steps(cfg, env, agent, buffer, state["rollout"],
-                                                              state["transitions"], steps, warmup=0, progress=False)
+    env_cfg = EnvConfig()
+    runners, trainers = {}, {}
+    for name, overrides in TRAINING_VARIANTS.items():
+        trainers[name] = _trainer(dataset, AttentionObserver(model, cache=BottomUpCache(4096), device=dev), env_cfg,
+                                  AgentConfig(**overrides), s, steps, dev)
+    trainers["band_cached"] = _trainer(dataset, AttentionObserver(model, cache=BottomUpCache(4096), device=dev,
+                                                                  band_cache=BandCache(4096)),
+                                       env_cfg, AgentConfig(), s, steps, dev)
+    env = trainers["default"].env
+    action = np.zeros((s.batch, 3), np.float32)
 
     def env_steps():
-        action = np.zeros((s.batch, 3), np.float32)
         for _ in range(steps):
             env.step(action)
 
-    updates_before = agent.updates
-    times = interleaved_medians({"train": train_steps, "env": env_steps}, repeats, dev)
-    updates_per_call = (agent.updates - updates_before) / (repeats + 1)
-    return {
-        "model": s.model, "frame_size": list(s.size), "batch": s.batch, "agent": cfg.agent.variant,
-        "updates_per_step": cfg.agent.updates_per_step, "repeats": repeats, "steps": steps,
-        "train_env_steps_per_s": steps * s.batch / times["train"],
-        "train_updates_per_s": updates_per_call / times["train"],
+    runners = {name: trainer.run for name, trainer in trainers.items()} | {"env": env_steps}
+    before = {name: trainer.agent.updates for name, trainer in trainers.items()}
+    times = interleaved_medians(runners, repeats, dev)
+    default = trainers["default"]
+    updates_per_call = (default.agent.updates - before["default"]) / (repeats + 1)
+    figures = {
+        "model": s.model, "frame_size": list(s.size), "batch": s.batch, "agent": default.agent.config.variant,
+        "updates_per_step": default.agent.config.updates_per_step, "repeats": repeats, "steps": steps,
+        "train_env_steps_per_s": steps * s.batch / times["default"],
+        "train_updates_per_s": updates_per_call / times["default"],
         "env_only_steps_per_s": steps * s.batch / times["env"],
-        "update_share": 1.0 - times["env"] / times["train"],
+        "update_share": 1.0 - times["env"] / times["default"],
     }
+    for name in ("large_batch", "band_cached"):
+        figures[f"train_env_steps_per_s_{name}"] = steps * s.batch / times[name]
+        figures[f"{name}_speedup"] = times["default"] / times[name]
+    return figures
 
+
+@dataclass
+class _Trainer:
+    env: BatchDashCamEnv
+    agent: SACAgent
+    run: object
+
+
+def _trainer(dataset, observer, env_cfg: EnvConfig, agent_cfg: AgentConfig, s: Setting, steps: int, dev) -> _Trainer:
+    """An env, agent and buffer past their random warm-up (the cache warm and a batch in the buffer), and a
+    function that runs ``steps`` batched training steps through the loop's own :func:`sac_steps`."""
+    env = BatchDashCamEnv(dataset, observer, env_cfg, batch_size=s.batch, autoreset=True)
+    cfg = TrainConfig(env=env_cfg, agent=agent_cfg, train=LoopConfig(env_batch=s.batch))
+    agent = build_agent(cfg.agent, env.state_dim, -np.ones(3), np.ones(3), device=dev)
+    buffer = ReplayBuffer(10_000, env.state_dim, 3, cfg.agent.hidden_size if agent.recurrent else 0,
+                          generator=torch.Generator().manual_seed(0))
+    state = {"rollout": start(env, agent, seed=0), "transitions": 0}
+    # Random steps over every clip (twice: the buffer must hold a batch), so the caches are warm and updates run.
+    fill = max(2 * (s.frames - 1), -(-cfg.agent.batch_size // s.batch))
+    state["rollout"], state["transitions"], _ = sac_steps(cfg, env, agent, buffer, state["rollout"], 0, fill,
+                                                          warmup=10**9, progress=False)
+
+    def run():
+        state["rollout"], state["transitions"], _ = sac_steps(cfg, env, agent, buffer, state["rollout"],
+                                                              state["transitions"], steps, warmup=0, progress=False)
+
+    return _Trainer(env, agent, run)

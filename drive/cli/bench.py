@@ -46,6 +46,10 @@ VISION_ROWS = [
 TRAINING_ROWS = [
     ("env steps/s, training (updates included)", "train_env_steps_per_s", "{:.1f}"),
     ("updates/s while training", "train_updates_per_s", "{:.1f}"),
+    ("env steps/s, training, 1 update of 256 per step", "train_env_steps_per_s_large_batch", "{:.1f}"),
+    ("speed-up of 1 update of 256 per step", "large_batch_speedup", "{:.2f}x"),
+    ("env steps/s, training, band cache warm", "train_env_steps_per_s_band_cached", "{:.1f}"),
+    ("speed-up of the band cache", "band_cached_speedup", "{:.2f}x"),
     ("env steps/s, env alone", "env_only_steps_per_s", "{:.1f}"),
     ("share of time in updates", "update_share", "{:.2f}"),
     ("peak RSS, MiB", "peak_rss_mb", "{:.0f}"),

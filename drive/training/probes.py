@@ -209,7 +209,7 @@ class ProbeWorkspace(Workspace):
             self.optimizer.load_state_dict(resumed["loop"]["optimizer"])
 
     def _load(self, role: str, split: str, limit: int | None, observer) -> _Split:
-        dataset = limit_clips(open_split(self.cfg.data, split, train=role == "train"), limit)
+        dataset = limit_clips(open_split(self.cfg.data, split, train=role == "train", maps=False), limit)
         rows, events = [], {key: [] for key in EVENT_KEYS}
         for i in tqdm(range(len(dataset)), desc=f"{role} features", unit="clip", leave=False):
             clip = dataset[i]

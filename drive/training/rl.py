@@ -168,9 +168,11 @@ class RLWorkspace(Workspace):
     def setup(self, resumed: dict | None) -> None:
         cfg, device, run_dir = self.cfg, self.device, self.run_dir
         self.splits = {
-            "train": limit_clips(open_split(cfg.data, cfg.data.train_split, train=True), cfg.train.max_train_clips),
-            "val": limit_clips(open_split(cfg.data, cfg.data.val_split), cfg.train.max_val_clips),
-            "test": limit_clips(open_split(cfg.data, cfg.data.test_split), cfg.train.max_test_clips),
+            # the environment reads frames and fixations, never the attention maps: they are not decoded
+            "train": limit_clips(open_split(cfg.data, cfg.data.train_split, train=True, maps=False),
+                                 cfg.train.max_train_clips),
+            "val": limit_clips(open_split(cfg.data, cfg.data.val_split, maps=False), cfg.train.max_val_clips),
+            "test": limit_clips(open_split(cfg.data, cfg.data.test_split, maps=False), cfg.train.max_test_clips),
         }
         if resumed is not None:  # the saliency network of the interrupted run, not a new pretraining
             cfg.saliency.checkpoint = resumed["saliency_checkpoint"]

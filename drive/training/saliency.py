@@ -109,10 +109,12 @@ def ensure_data(cfg: DataConfig) -> None:
     ensure_synthetic(cfg.root, cfg.synthetic_preset)
 
 
-def open_split(cfg: DataConfig, split: str, train: bool = False):
+def open_split(cfg: DataConfig, split: str, train: bool = False, maps: bool = True):
+    """The split's dataset; ``maps=False`` leaves the attention maps unread (``Clip.saliency`` None), for the
+    consumers that never look at them (the RL environment reads frames and fixations only)."""
     options = {}
     if cfg.format == "dada_small":
-        options = {"saliency": cfg.maps, "data_aug": cfg.data_aug and train}
+        options = {"saliency": cfg.maps if maps else None, "data_aug": cfg.data_aug and train}
     return open_dataset(cfg.root, cfg.format, split, frame_interval=cfg.frame_interval,
                         transform=cfg.transform if cfg.transform != "none" else None, size=cfg.size, **options)
 

@@ -63,6 +63,9 @@ def test_training_section_counts_updates_of_the_loop():
     assert figures["train_updates_per_s"] == pytest.approx(figures["train_env_steps_per_s"] / s.batch * per_step)
     assert 0.0 < figures["update_share"] < 1.0
     assert figures["env_only_steps_per_s"] > figures["train_env_steps_per_s"]
+    for name in ("large_batch", "band_cached"):  # each ratio compares two timings of the same run
+        assert figures[f"{name}_speedup"] == pytest.approx(figures[f"train_env_steps_per_s_{name}"] /
+                                                           figures["train_env_steps_per_s"])
 
 
 def test_unknown_setting_is_an_error():

@@ -82,3 +82,12 @@ def test_hydra_config_composes_and_rejects_typos():
         assert cfg.saliency.name == "mlnet" and cfg.data.size == [480, 640] and cfg.data.transform == "letterbox"
         with pytest.raises(Exception, match="epoch"):
             compose("saliency", overrides=["epoch=3"])
+
+
+def test_a_split_opened_without_maps_has_the_same_frames_and_fixations(tiny_root):
+    cfg = config(tiny_root)
+    with_maps, without = open_split(cfg.data, "training")[0], open_split(cfg.data, "training", maps=False)[0]
+    assert with_maps.saliency is not None and without.saliency is None
+    assert np.array_equal(with_maps.frames, without.frames)
+    assert np.array_equal(with_maps.fixations, without.fixations)
+    assert np.array_equal(with_maps.fixation_mask, without.fixation_mask)
