@@ -14,6 +14,7 @@ score_threshold: 0.5     # alarm when score >= threshold
 strict_threshold: false  # true: score > threshold, as the reference reward
 negative_reward: constant  # constant | reference (negatives never earn the anticipation reward)
 negative_weight: 0.25
+earliness_horizon: null  # seconds: the earliness weight over the last H s before the accident; null = the paper's
 fixation_reward: true
 fixation_scale: 10.0
 anticipation_weight: 1.0

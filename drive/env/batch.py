@@ -203,7 +203,7 @@ class BatchDashCamEnv:
         t = torch.tensor([e.t for e in episodes], dtype=torch.float32, device=self.device) / fps
         toa = torch.tensor([max(e.toa, 0) for e in episodes], dtype=torch.float32, device=self.device) / fps
         anticipation = anticipation_reward(score, label, t, toa, cfg.score_threshold, cfg.strict_threshold,
-                                           cfg.negative_reward, cfg.negative_weight)
+                                           cfg.negative_reward, cfg.negative_weight, cfg.earliness_horizon)
         if not cfg.fixation_reward:
             rewards = {"anticipation": anticipation, "fixation": torch.zeros_like(anticipation)}
         else:

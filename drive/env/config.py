@@ -58,6 +58,14 @@ class EnvConfig:
     negative_weight: float = 0.25
     """Per-step weight of a correct call on a negative clip; 0.25 is about the mean earliness weight of a
     positive clip whose accident comes 4 s in."""
+    earliness_horizon: float | None = None
+    """Seconds before the accident over which a positive's earliness weight w_t is normalised. None (the
+    paper's): the whole clip before the accident, w_0 = 1, so an alarm on a clip's first frame earns the most,
+    however far from the accident it is. H: w_t = expm1(toa - t) / expm1(min(H, toa)) for the last H seconds
+    and 0 before, so the reward pays for alarms within H seconds of the accident, the earliest the most. On the
+    bench preset (accident 6.4-7.2 s in, hazard onset 2-5 s before it) the paper's weight puts 97% of a
+    positive's reward before the hazard has begun (the median clip): a label-blind policy that alarms at the
+    start of every clip collects it."""
     fixation_reward: bool = True
     """Add the fixation reward exp(-fixation_scale * d^2) where a ground-truth fixation exists."""
     fixation_supervision: str = "dense"

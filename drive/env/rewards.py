@@ -2,8 +2,9 @@
 
 The dense anticipation reward at step t is ``w_t * XNOR(score >= threshold, label)``: positives earn the
 earliness weight ``w_t = (exp(max(0, toa - t)) - 1) / (exp(toa) - 1)`` (times in seconds), 1 at the start and 0
-from the accident on; negatives earn a constant weight per correct step (the reference gives them 0 because its
-formula is 0 for toa < 0, and NaN for a positive with toa = 0; here w = 0 when toa = 0). The fixation reward is
+from the accident on (``EnvConfig.earliness_horizon`` H normalises it over the last H seconds instead);
+negatives earn a constant weight per correct step (the reference gives them 0 because its formula is 0 for
+toa < 0, and NaN for a positive with toa = 0; here w = 0 when toa = 0). The fixation reward is
 ``exp(-scale * d^2)`` with d the distance between the predicted fixation and the ground truth of the *next*
 frame in coordinates normalised by the frame size, and 0 where no ground truth exists; with
 ``fixation_supervision: paper`` also 0 unless the paper's indicator I[t > t_a] holds (:func:`fixation_indicator`).
@@ -14,18 +15,31 @@ from __future__ import annotations
 import torch
 
 
-def earliness_weight(t: torch.Tensor, toa: torch.Tensor) -> torch.Tensor:
-    """w_t for step times ``t`` and accident times ``toa`` (seconds, same shape); 0 where toa <= 0."""
+def earliness_weight(t: torch.Tensor, toa: torch.Tensor, horizon: float | None = None) -> torch.Tensor:
+    """w_t for step times ``t`` and accident times ``toa`` (seconds, same shape); 0 where toa <= 0.
+
+    ``horizon`` None: the paper's weight, normalised over the whole clip before the accident, 1 at its first
+    frame. ``horizon`` H seconds: the same exponential over the last H seconds before the accident only,
+    ``expm1(toa - t) / expm1(min(H, toa))``, 1 at H seconds before the accident and 0 earlier. With the paper's
+    normalisation a long clip keeps its reward where nothing can be seen yet: at toa = 6.8 s, 97% of a
+    positive's weight lies more than 2 s before the accident (docs/results.md, "Why the agents trail").
+    """
     positive = toa > 0
     safe_toa = torch.where(positive, toa, torch.ones_like(toa))
-    weight = torch.expm1(torch.clamp(safe_toa - t, min=0)) / torch.expm1(safe_toa)
+    lead = torch.clamp(safe_toa - t, min=0)
+    if horizon is None:
+        weight = torch.expm1(lead) / torch.expm1(safe_toa)
+    else:
+        span = torch.clamp(safe_toa, max=horizon)
+        weight = torch.where(lead <= span, torch.expm1(lead) / torch.expm1(span), torch.zeros_like(lead))
     return torch.where(positive, weight, torch.zeros_like(weight))
 
 
 def anticipation_reward(score: torch.Tensor, label: torch.Tensor, t: torch.Tensor, toa: torch.Tensor,
                         threshold: float = 0.5, strict: bool = False, negative_reward: str = "constant",
-                        negative_weight: float = 0.25) -> torch.Tensor:
-    """(B,) reward for accident scores in [0, 1]; ``t``/``toa`` in seconds (toa ignored for negatives)."""
+                        negative_weight: float = 0.25, horizon: float | None = None) -> torch.Tensor:
+    """(B,) reward for accident scores in [0, 1]; ``t``/``toa`` in seconds (toa ignored for negatives);
+    ``horizon`` as in :func:`earliness_weight`."""
     alarm = score > threshold if strict else score >= threshold
     correct = (alarm == label.bool()).to(score.dtype)
     if negative_reward == "reference":
@@ -34,7 +48,7 @@ def anticipation_reward(score: torch.Tensor, label: torch.Tensor, t: torch.Tenso
         negative = torch.full_like(score, negative_weight)
     else:
         raise ValueError(f"negative_reward must be 'constant' or 'reference', got {negative_reward!r}")
-    weight = torch.where(label.bool(), earliness_weight(t, toa), negative)
+    weight = torch.where(label.bool(), earliness_weight(t, toa, horizon), negative)
     return weight * correct
 
 

@@ -19,6 +19,22 @@ def test_earliness_weight_matches_the_reference_example():
     assert earliness_weight(torch.tensor([4.5, 6.0]), torch.tensor([4.5, 4.5])).tolist() == [0.0, 0.0]
 
 
+def test_an_earliness_horizon_normalises_the_weight_over_its_last_seconds():
+    toa = torch.full((5,), 6.8)
+    t = torch.tensor([0.0, 3.7, 3.9, 5.8, 6.8])  # 6.8, 3.1, 2.9, 1.0 and 0 s before the accident
+    w = earliness_weight(t, toa, horizon=3.0)
+    assert w[:2].tolist() == [0.0, 0.0]  # more than 3 s before: nothing, however early
+    assert w[2].item() == pytest.approx(math.expm1(2.9) / math.expm1(3.0), rel=1e-5)  # 0.90
+    assert w[3].item() == pytest.approx(math.expm1(1.0) / math.expm1(3.0))
+    assert w[4].item() == 0.0
+    # a horizon beyond the clip is the paper's weight; None is the paper's weight, bit for bit as before
+    assert torch.allclose(earliness_weight(t, toa, horizon=10.0), earliness_weight(t, toa))
+    assert earliness_weight(t, toa)[0].item() == pytest.approx(1.0)
+    r = anticipation_reward(torch.full((2,), 0.9), torch.ones(2), torch.tensor([0.0, 5.8]), torch.full((2,), 6.8),
+                            horizon=3.0)
+    assert r.tolist() == pytest.approx([0.0, math.expm1(1.0) / math.expm1(3.0)])
+
+
 def test_toa_zero_gives_zero_not_nan():
     w = earliness_weight(torch.tensor([0.0, 1.0]), torch.tensor([0.0, 0.0]))
     assert w.tolist() == [0.0, 0.0]
