@@ -4,8 +4,10 @@
 #   drive-train agent=sl train.epochs=5 seed=1
 #   drive-train experiment=sac_ae_mlnet saliency.checkpoint=/path/mlnet.pt
 #   drive-train -m seed=0,1,2 agent=sac_rae,sl          # a sweep; then scripts/aggregate_runs.py multirun/...
+#   drive-train algo=q_learning                          # a tabular learner on the same episodes and metrics
 defaults:
   - train_schema       # the structured schema (drive.training.rl.TrainConfig): every knob exists, typos are errors
+  - algo: sac_drive     # the learner: sac_drive (DRIVE's agent, the `agent` group) | q_learning | sarsa
   - data: synthetic_small
   - saliency: light
   - env: default

@@ -13,7 +13,7 @@ are epsilon-greedy with epsilon decaying linearly from ``epsilon_start`` to ``ep
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -23,17 +23,15 @@ RULES = ("q_learning", "sarsa")
 
 @dataclass
 class TabularConfig:
-    """Tabular learner settings (the ``algo`` node of ``q_learning`` and ``sarsa``)."""
+    """Tabular learner settings (``algo.tabular`` of ``drive-train algo=q_learning|sarsa``)."""
 
-    rule: str = "q_learning"
-    """q_learning | sarsa."""
     cells: int = 64
     """K, the number of state cells (k-means centres fitted on training states)."""
     fit_clips: int = 64
     """Training clips whose states (played with random actions) the codebook is fitted on."""
     score_bins: int = 5
     """Accident score levels of the action grid (0, 0.25, ..., 1 for 5)."""
-    grid: tuple[int, int] = (3, 3)
+    grid: list[int] = field(default_factory=lambda: [3, 3])
     """Fixation choices, (columns, rows), evenly spaced over the picture, its corners included."""
     lr: float = 0.1
     gamma: float = 0.99
@@ -43,8 +41,9 @@ class TabularConfig:
     """Transitions over which epsilon falls linearly from ``epsilon_start`` to ``epsilon_end``."""
 
     def __post_init__(self) -> None:
-        if self.rule not in RULES:
-            raise ValueError(f"tabular rule must be one of {RULES}, got {self.rule!r}")
+        if self.cells < 1 or self.fit_clips < 1 or self.epsilon_decay_steps < 1:
+            raise ValueError(f"cells, fit_clips and epsilon_decay_steps must be >= 1, got {self.cells}, "
+                             f"{self.fit_clips} and {self.epsilon_decay_steps}")
         if not 0 < self.lr <= 1 or not 0 <= self.gamma <= 1:
             raise ValueError(f"need 0 < lr <= 1 and 0 <= gamma <= 1, got lr={self.lr}, gamma={self.gamma}")
         if not 0 <= self.epsilon_end <= self.epsilon_start <= 1:
@@ -53,10 +52,13 @@ class TabularConfig:
 
 
 class TabularAgent:
-    """A Q table (``states`` x ``actions``) with the Q-learning or SARSA update and epsilon-greedy actions."""
+    """A Q table (``states`` x ``actions``) with the ``rule``'s update ("q_learning" or "sarsa") and
+    epsilon-greedy actions."""
 
-    def __init__(self, states: int, actions: int, config: TabularConfig | None = None):
-        self.config = config or TabularConfig()
+    def __init__(self, states: int, actions: int, config: TabularConfig | None = None, rule: str = "q_learning"):
+        if rule not in RULES:
+            raise ValueError(f"tabular rule must be one of {RULES}, got {rule!r}")
+        self.config, self.rule = config or TabularConfig(), rule
         self.q = np.zeros((states, actions), np.float64)
         self.transitions = 0  # counts epsilon's schedule
         self.updates = 0
@@ -84,7 +86,7 @@ class TabularAgent:
         for s, a, r, s2, a2, d in zip(cells, actions, rewards, next_cells, next_actions, done, strict=True):
             if d:
                 bootstrap = 0.0
-            elif cfg.rule == "q_learning":
+            elif self.rule == "q_learning":
                 bootstrap = self.q[s2].max()
             else:
                 bootstrap = self.q[s2, a2]

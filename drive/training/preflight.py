@@ -159,8 +159,11 @@ def _with_data(problems: list[str], data, prepare, roles: dict, need_both_classe
 def check_train(cfg, prepare=None) -> None:
     """Raise :class:`PreflightError` listing every problem of a ``drive-train`` config and its data.
     ``prepare(cfg.data)`` may create the data (see :func:`_with_data`)."""
+    from .rl import ALGOS
+
     problems = device_problems(cfg.device)
     problems += env_problems(cfg.env)
+    _choice(problems, "algo.name", cfg.algo.name, ALGOS)
     _choice(problems, "agent.variant", cfg.agent.variant, VARIANTS)
     loop = cfg.train
     from ..evaluation.protocols import PROTOCOLS
@@ -182,8 +185,13 @@ def check_train(cfg, prepare=None) -> None:
     data = cfg.data
     _with_data(problems, data, prepare, {"train": data.train_split, "validation": data.val_split,
                                          "test": data.test_split}, need_both_classes=("validation", "test"))
-    if cfg.agent.variant == "reinforce" and not problems:
+    if cfg.agent.variant == "reinforce" and cfg.algo.name == "sac_drive" and not problems:
         problems += _reinforce_problems(cfg)
+    if cfg.algo.name in ("q_learning", "sarsa"):
+        tab = cfg.algo.tabular
+        if len(tab.grid) != 2 or min(tab.grid) < 1 or tab.score_bins < 2:
+            problems.append(f"algo.tabular: the action grid needs score_bins >= 2 and grid=[columns, rows] >= 1, "
+                            f"got score_bins={tab.score_bins}, grid={list(tab.grid)}")
     if problems:
         raise PreflightError(problems)
 

@@ -23,6 +23,7 @@ import torch
 from tqdm import tqdm
 
 from ..agent import AgentConfig, ReplayBuffer, build_agent
+from ..agent.tabular import TabularConfig
 from ..env import BatchDashCamEnv, EnvConfig, make_observer
 from ..evaluation.protocols import evaluate
 from .checkpoints import keep_last, save_checkpoint
@@ -80,9 +81,25 @@ class LoggerConfig:
     """Write TensorBoard event files into ``<run>/tb``."""
 
 
+ALGOS = ("sac_drive", "q_learning", "sarsa")
+
+
+@dataclass
+class AlgoConfig:
+    """Which learner ``drive-train`` runs (the ``algo`` config group)."""
+
+    name: str = "sac_drive"
+    """sac_drive: DRIVE's agent (the ``agent`` group: sac_rae and its ablations, reinforce). q_learning, sarsa:
+    tabular learners on a k-means codebook of the state and a grid of discrete actions (``algo.tabular``;
+    :mod:`drive.training.tabular`)."""
+    tabular: TabularConfig = field(default_factory=TabularConfig)
+
+
 @dataclass
 class TrainConfig:
     """``drive-train`` (``configs/train.yaml``)."""
+
+    algo: AlgoConfig = field(default_factory=AlgoConfig)
 
     data: DataConfig = field(default_factory=DataConfig)
     saliency: SaliencyModelConfig = field(default_factory=SaliencyModelConfig)
@@ -124,13 +141,20 @@ def resume_config(run_dir: str | Path, overrides: dict | None = None) -> TrainCo
 
 
 def score(agent, dataset, observer, cfg: TrainConfig) -> tuple[dict, dict]:
-    """Deterministic play over ``dataset`` and its metrics under the configured protocol."""
+    """Deterministic play of a SAC or REINFORCE agent over ``dataset`` and its metrics under the configured
+    protocol."""
 
     def policy(obs, hidden):
         return agent.act(obs, hidden, deterministic=True)[:2] if cfg.agent.variant != "reinforce" else \
             _reinforce_policy(agent, obs, hidden)
 
-    played = play_dataset(policy, agent.initial_hidden, dataset, observer, cfg.env, cfg.train.eval_batch)
+    return score_policy(policy, agent.initial_hidden, dataset, observer, cfg)
+
+
+def score_policy(policy, initial_hidden, dataset, observer, cfg) -> tuple[dict, dict]:
+    """Play ``policy`` (see :data:`drive.training.episodes.Policy`) over ``dataset`` and score it under the
+    configured protocol: every learner's validation and test go through here, so their metrics compare."""
+    played = play_dataset(policy, initial_hidden, dataset, observer, cfg.env, cfg.train.eval_batch)
     metrics = evaluate(played["scores"], played["labels"], played["toas"], played["fps"], protocol=cfg.train.protocol,
                        fixations=played["fixations"], gt_fixations=played["gt_fixations"],
                        gt_fixation_mask=played["gt_fixation_mask"])
@@ -155,9 +179,11 @@ def clip_lengths(dataset) -> list[int]:
     return [dataset[i].num_frames for i in range(len(dataset))]
 
 
-class RLWorkspace(Workspace):
-    """``drive-train``: the saliency network (pretrained first unless given), the batched env over the training
-    clips, the agent (SAC and its variants with a replay buffer, or REINFORCE on whole episodes)."""
+class EnvWorkspace(Workspace):
+    """A learner that trains in the DashCam environment: the preflight, the splits, the saliency network (the
+    given checkpoint, or pretrained first), the observer and the batched env over the training clips, and what
+    every checkpoint records about them. Subclasses build their learner in :meth:`setup` after
+    :meth:`setup_env`, and score through :func:`score_policy`."""
 
     kind = "agent"
 
@@ -165,7 +191,7 @@ class RLWorkspace(Workspace):
         check_train(self.cfg, prepare=ensure_data)  # seconds; generates the synthetic data first if it is missing
         self.device = resolve_device(self.cfg.device)
 
-    def setup(self, resumed: dict | None) -> None:
+    def setup_env(self, resumed: dict | None, autoreset: bool = True) -> None:
         cfg, device, run_dir = self.cfg, self.device, self.run_dir
         self.splits = {
             # the environment reads frames and fixations, never the attention maps: they are not decoded
@@ -178,12 +204,29 @@ class RLWorkspace(Workspace):
             cfg.saliency.checkpoint = resumed["saliency_checkpoint"]
         self.observer = make_observer(saliency_model(cfg, run_dir, device), cfg.env, device)
         self.env = BatchDashCamEnv(self.splits["train"], self.observer, cfg.env, batch_size=cfg.train.env_batch,
-                                   autoreset=cfg.agent.variant != "reinforce")  # REINFORCE plays whole episodes
+                                   autoreset=autoreset)
+        self.steps_per_epoch = math.ceil(sum(clip_lengths(self.splits["train"])) / cfg.train.env_batch)
+
+    def env_state(self) -> dict:
+        """What every checkpoint records about the env side: the saliency network, frame size, step rate."""
+        cfg, clip = self.cfg, self.splits["train"][0]
+        return {"algo": cfg.algo.name,
+                "saliency_checkpoint": cfg.saliency.checkpoint or str(self.run_dir / "saliency" / "checkpoints" /
+                                                                      "best.pt"),
+                "frame_size": list(clip.size), "step_fps": float(clip.fps), "state_dim": self.env.state_dim}
+
+
+class RLWorkspace(EnvWorkspace):
+    """``drive-train`` with ``algo=sac_drive`` (the default): DRIVE's agent (SAC and its variants with a replay
+    buffer, or REINFORCE on whole episodes) in the batched env."""
+
+    def setup(self, resumed: dict | None) -> None:
+        cfg, device = self.cfg, self.device
+        self.setup_env(resumed, autoreset=cfg.agent.variant != "reinforce")  # REINFORCE plays whole episodes
         self.agent = agent = build_agent(cfg.agent, self.env.state_dim, -np.ones(3), np.ones(3), device=device)
         if self.writer is not None:
             self.writer.add_text("config", f"```\n{json.dumps(asdict(cfg), indent=2)}\n```")
             self.writer.add_scalar("model/agent_parameters", sum(p.numel() for p in agent.parameters()))
-        self.steps_per_epoch = math.ceil(sum(clip_lengths(self.splits["train"])) / cfg.train.env_batch)
         self.buffer = None
         if cfg.agent.variant != "reinforce":
             self.buffer = ReplayBuffer(
@@ -233,11 +276,7 @@ class RLWorkspace(Workspace):
         return score(self.agent, self.splits[split], self.observer, self.cfg)
 
     def model_state(self, epoch: int) -> dict:
-        cfg, clip = self.cfg, self.splits["train"][0]
-        return {"agent": self.agent.checkpoint(),
-                "saliency_checkpoint": cfg.saliency.checkpoint or str(self.run_dir / "saliency" / "checkpoints" /
-                                                                      "best.pt"),
-                "frame_size": list(clip.size), "step_fps": float(clip.fps), "state_dim": self.env.state_dim}
+        return {"agent": self.agent.checkpoint(), **self.env_state()}
 
     def loop_state(self) -> dict | None:
         if self.buffer is None:
@@ -258,7 +297,20 @@ def train(cfg: TrainConfig, run_dir: str | Path, writer=None) -> dict:
     ``cfg.resume`` the run continues from its newest intact epoch checkpoint, or, if it was killed before its
     first epoch ended, from its saliency pretraining's last checkpoint.
     """
-    return RLWorkspace(cfg, run_dir, writer).run()
+    return workspace_class(cfg.algo.name)(cfg, run_dir, writer).run()
+
+
+def workspace_class(algo: str) -> type[EnvWorkspace]:
+    """The run-skeleton learner of ``algo.name`` (one of :data:`ALGOS`)."""
+    if algo == "sac_drive":
+        return RLWorkspace
+    if algo in ("q_learning", "sarsa"):
+        from .tabular import TabularWorkspace
+
+        return TabularWorkspace
+    from .preflight import PreflightError
+
+    raise PreflightError([f"algo.name={algo!r} is unknown; choose one of {', '.join(ALGOS)}"])
 
 
 def sac_steps(cfg, env, agent, buffer, rollout, transitions, steps, warmup, writer=None, snapshot=None,

@@ -7,7 +7,7 @@ from drive.agent.tabular import TabularAgent, TabularConfig
 
 
 def chain_agent(rule: str) -> TabularAgent:
-    agent = TabularAgent(2, 2, TabularConfig(rule=rule, lr=0.5, gamma=0.9))
+    agent = TabularAgent(2, 2, TabularConfig(lr=0.5, gamma=0.9), rule)
     agent.q[:] = [[0.0, 1.0], [2.0, 4.0]]
     return agent
 
@@ -61,12 +61,14 @@ def test_exploration_follows_epsilon():
 def test_checkpoint_round_trip_and_bad_configs():
     agent = chain_agent("sarsa")
     agent.update([0], [0], [1.0], [1], [0], [False])
-    again = TabularAgent(2, 2, TabularConfig(rule="sarsa"))
+    again = TabularAgent(2, 2, TabularConfig(), "sarsa")
     again.restore(agent.checkpoint())
     assert np.array_equal(again.q, agent.q) and again.updates == 1
     with pytest.raises(ValueError, match="Q table is"):
         TabularAgent(3, 2).restore(agent.checkpoint())
     with pytest.raises(ValueError, match="rule must be one of"):
-        TabularConfig(rule="td")
+        TabularAgent(2, 2, rule="td")
+    with pytest.raises(ValueError, match="must be >= 1"):
+        TabularConfig(cells=0)
     with pytest.raises(ValueError, match="epsilon_end <= epsilon_start"):
         TabularConfig(epsilon_start=0.1, epsilon_end=0.5)
