@@ -48,6 +48,9 @@ def load_run(checkpoint: str | Path, device: str = "cpu", cache: bool = True):
     payload = load_checkpoint(checkpoint, map_location=device)
     if payload.get("kind") != "agent":
         raise ValueError(f"{checkpoint}: not an agent checkpoint of drive-train")
+    if payload.get("algo", "sac_drive") != "sac_drive":
+        raise ValueError(f"{checkpoint}: a checkpoint of drive-train algo={payload['algo']}; this reads DRIVE's "
+                         "agent (algo=sac_drive) only: score that run from its test_scores.npz with drive-eval")
     env_cfg, agent_cfg = EnvConfig(**payload["config"]["env"]), AgentConfig(**payload["config"]["agent"])
     observer_cfg = env_cfg if cache else dataclasses.replace(env_cfg, cache_memory_mb=0.0, cache_dir=None)
     observer = make_observer(load_saliency_checkpoint(payload["saliency_checkpoint"], device), observer_cfg, device)

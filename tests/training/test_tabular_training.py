@@ -10,6 +10,7 @@ from hydra import compose, initialize_config_dir
 from drive.agent.tabular import TabularConfig
 from drive.cli.train import CONFIGS, to_config
 from drive.training.checkpoints import load_checkpoint
+from drive.training.predict import load_run
 from drive.training.preflight import PreflightError
 from drive.training.rl import AlgoConfig, LoopConfig, TrainConfig, train
 from drive.training.saliency import DataConfig, SaliencyModelConfig
@@ -37,6 +38,8 @@ def test_tabular_learners_train_and_write_the_run_files(rule, tiny_root, tiny_sa
     assert best["algo"] == rule and best["codebook"]["centres"].shape == (8, 128)
     q = best["tabular"]["q"].numpy()
     assert q.shape == (8, 45) and np.count_nonzero(q) > 0  # the table moved
+    with pytest.raises(ValueError, match=f"algo={rule}; this reads DRIVE's agent"):
+        load_run(tmp_path / "checkpoints" / "best.pt")
 
 
 def test_a_resumed_tabular_run_ends_with_the_numbers_of_an_uninterrupted_one(tiny_root, tiny_saliency, tmp_path):
