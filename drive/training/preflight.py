@@ -159,7 +159,7 @@ def _with_data(problems: list[str], data, prepare, roles: dict, need_both_classe
 def check_train(cfg, prepare=None) -> None:
     """Raise :class:`PreflightError` listing every problem of a ``drive-train`` config and its data.
     ``prepare(cfg.data)`` may create the data (see :func:`_with_data`)."""
-    from .rl import ALGOS
+    from .algo import ALGOS, SB3_CLASSES
 
     problems = device_problems(cfg.device)
     problems += env_problems(cfg.env)
@@ -187,6 +187,13 @@ def check_train(cfg, prepare=None) -> None:
                                          "test": data.test_split}, need_both_classes=("validation", "test"))
     if cfg.agent.variant == "reinforce" and cfg.algo.name == "sac_drive" and not problems:
         problems += _reinforce_problems(cfg)
+    if cfg.algo.name in SB3_CLASSES:
+        from .baselines import sb3_problems
+
+        problems += sb3_problems(cfg.algo.name)
+        if cfg.algo.name == "dqn" and (len(cfg.algo.sb3.grid) != 2 or min(cfg.algo.sb3.grid) < 1
+                                       or cfg.algo.sb3.score_bins < 2):
+            problems.append("algo.sb3: the DQN action grid needs score_bins >= 2 and grid=[columns, rows] >= 1")
     if cfg.algo.name in ("q_learning", "sarsa"):
         tab = cfg.algo.tabular
         if len(tab.grid) != 2 or min(tab.grid) < 1 or tab.score_bins < 2:

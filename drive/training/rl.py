@@ -23,9 +23,9 @@ import torch
 from tqdm import tqdm
 
 from ..agent import AgentConfig, ReplayBuffer, build_agent
-from ..agent.tabular import TabularConfig
 from ..env import BatchDashCamEnv, EnvConfig, make_observer
 from ..evaluation.protocols import evaluate
+from .algo import ALGOS, SB3_CLASSES, AlgoConfig
 from .checkpoints import keep_last, save_checkpoint
 from .episodes import play_dataset
 from .preflight import check_train
@@ -79,20 +79,6 @@ class LoggerConfig:
 
     tensorboard: bool = True
     """Write TensorBoard event files into ``<run>/tb``."""
-
-
-ALGOS = ("sac_drive", "q_learning", "sarsa")
-
-
-@dataclass
-class AlgoConfig:
-    """Which learner ``drive-train`` runs (the ``algo`` config group)."""
-
-    name: str = "sac_drive"
-    """sac_drive: DRIVE's agent (the ``agent`` group: sac_rae and its ablations, reinforce). q_learning, sarsa:
-    tabular learners on a k-means codebook of the state and a grid of discrete actions (``algo.tabular``;
-    :mod:`drive.training.tabular`)."""
-    tabular: TabularConfig = field(default_factory=TabularConfig)
 
 
 @dataclass
@@ -308,6 +294,10 @@ def workspace_class(algo: str) -> type[EnvWorkspace]:
         from .tabular import TabularWorkspace
 
         return TabularWorkspace
+    if algo in SB3_CLASSES:
+        from .baselines import SB3Workspace
+
+        return SB3Workspace
     from .preflight import PreflightError
 
     raise PreflightError([f"algo.name={algo!r} is unknown; choose one of {', '.join(ALGOS)}"])
