@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import io
 import logging
+
 import gymnasium as gym
 import numpy as np
 import torch
