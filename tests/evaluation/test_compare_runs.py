@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import pytest
@@ -10,15 +9,11 @@ import pytest
 from drive.training.episodes import save_scores
 
 from .test_results_table import noisy_played
-
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "compare_runs.py"
+from .test_results_table import script as load_script
 
 
 def script():
-    spec = importlib.util.spec_from_file_location("compare_runs", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("compare_runs")
 
 
 def dumps(tmp_path: Path) -> dict[str, Path]:

@@ -12,11 +12,12 @@ import pytest
 from drive.evaluation.sweeps import configuration, interval, runs_by_configuration
 from drive.training.episodes import save_scores
 
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "make_results_table.py"
+SCRIPTS = Path(__file__).resolve().parents[2] / "scripts"
 
 
-def script():
-    spec = importlib.util.spec_from_file_location("make_results_table", SCRIPT)
+def script(name: str = "make_results_table"):
+    """A script of scripts/ imported as a module."""
+    spec = importlib.util.spec_from_file_location(name, SCRIPTS / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
