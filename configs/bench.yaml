@@ -17,6 +17,10 @@ saliency:
 env:
   cache_memory_mb: 8192   # every training and validation clip's bottom-up maps: 1,150 clips x 48 steps x ~140 KB
 
+agent:   # one update of 256 per batched step of 4 clips instead of DRIVE's 4 of 64: the same transitions sampled
+  updates_per_step: 1   # per env step, a quarter of the updates; 1.34x faster per epoch here, and its validation
+  batch_size: 256       # AUC after two epochs was 0.62 against 0.45 (one seed each; docs/results.md)
+
 train:
   epochs: 3
 
