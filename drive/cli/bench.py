@@ -4,7 +4,8 @@ training throughput, at the synthetic default and at DRIVE's 480x640 MLNet setti
 memory. Each section runs in a fresh process; every figure is a median of repeats and every ratio compares two
 figures of the same run.
 
-    drive-bench                         # the full table on the CPU (a few minutes on 2 cores)
+    drive-bench                         # the full table on the CPU (over 15 minutes on 2 cores: MLNet at 480x640)
+    drive-bench --only agent            # the SAC update rates alone (about a minute)
     drive-bench --device cuda           # the same on a GPU
     drive-bench --quick                 # tiny frames, few repeats: checks that everything runs
 """
