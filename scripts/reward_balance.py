@@ -56,7 +56,8 @@ def main(argv: list[str] | None = None) -> int:
                                                                      "the paper's weight)")
     parser.add_argument("--clips", type=int, default=None, help="at most this many positive clips")
     args = parser.parse_args(argv)
-    data = DataConfig(**yaml.safe_load(open(args.data)))
+    with open(args.data) as handle:
+        data = DataConfig(**yaml.safe_load(handle))
     found = shares(open_split(data, args.split, maps=False), args.horizon, args.clips)
     negative = EnvConfig().negative_weight
     print(f"{len(found['total'])} positive clips of {data.root} [{args.split}], earliness horizon "

@@ -77,8 +77,9 @@ class TabularWorkspace(EnvWorkspace):
                 raise NonFiniteError(f"non-finite reward {reward.tolist()} from clips {info['video_id']}")
             done = terminated | truncated  # the clip's end is the task's end (AgentConfig.clip_end: terminal)
             final = np.where(info["_final_obs"][:, None], info["final_obs"], next_obs)
-            next_actions = agent.act(book.assign(final), self.rng)  # SARSA's a' (ignored where done)
-            errors.append(agent.update(cells, self.actions, reward, book.assign(final), next_actions, done))
+            next_cells = book.assign(final)
+            next_actions = agent.act(next_cells, self.rng)  # SARSA's a' (ignored where done)
+            errors.append(agent.update(cells, self.actions, reward, next_cells, next_actions, done))
             if done.any():  # a new clip began in those slots: its first action comes from its first state
                 fresh = agent.act(book.assign(next_obs[done]), self.rng)
                 next_actions = next_actions.copy()
