@@ -12,7 +12,10 @@ Features (for feature-based models such as DSA, UString, DSTA), either layout::
     <root>/features/{training,testing}/batch_NNN.npz    data (B,100,20,D) labels (B,2) det (B,100,19,6) ID (B,)
     <root>/vgg16_features/{training,testing}/*.npz      one clip per file: data (100,20,D) labels (2,) det ID
 
-``labels`` is one-hot with [0, 1] = positive.
+``labels`` is one-hot with [0, 1] = positive. Files that ``drive-features`` writes (one clip per file) may also
+hold ``toa`` (the accident step, -1 for a normal clip), ``fps``, ``frame_size`` (H, W pixels of ``det``) and the
+synthetic event steps ``onset``, ``cue`` and ``near_miss_onset``; the reader uses them when present (DAD's own
+files have none: toa 90 at 20 fps), and any split folder name (``validation`` too) is read.
 """
 
 from __future__ import annotations
@@ -28,6 +31,8 @@ from .video import read_frames, video_size, write_video
 
 SPLITS = ("training", "testing")
 SPLIT_ALIASES = {"train": "training", "test": "testing"}
+FEATURE_SPLIT_ALIASES = {**SPLIT_ALIASES, "val": "validation"}
+FEATURE_EVENTS = ("onset", "cue", "near_miss_onset")
 NUM_FRAMES = 100
 FPS = 20.0
 TOA = 90
@@ -123,9 +128,14 @@ class DadFeatureDataset:
     def __init__(self, root: str | Path, split: str = "training", toa: int = TOA, fps: float = FPS):
         self.toa, self.fps = toa, fps
         root = Path(root)
-        folders = [root / name / split_name(split) for name in FEATURE_FOLDERS if (root / name).is_dir()]
-        if not folders:
+        split = FEATURE_SPLIT_ALIASES.get(split, split)
+        bases = [root / name for name in FEATURE_FOLDERS if (root / name).is_dir()]
+        if not bases:
             raise DatasetError(root, f"no feature folder ({' or '.join(FEATURE_FOLDERS)}/<split>) found")
+        folders = [base / split for base in bases if (base / split).is_dir()]
+        if not folders:
+            found = sorted({p.name for base in bases for p in base.iterdir() if p.is_dir()})
+            raise DatasetError(bases[0], f"no split folder {split!r} (found {', '.join(found) or 'none'})")
         self.files = sorted(p for folder in folders for p in folder.glob("*.npz"))
         if not self.files:
             raise DatasetError(folders[0], "no .npz feature files")
@@ -177,15 +187,30 @@ class DadFeatureDataset:
             features = pick("data").astype(np.float32)
             det = pick("det").astype(np.float32) if "det" in archive.files else None
             ident = pick("ID") if "ID" in archive.files else None
+            extras = {key: pick(key) for key in ("toa", "fps", "frame_size", *FEATURE_EVENTS) if key in archive.files}
         if features.ndim != 3:
             raise DatasetError(path, f"data must be (T, N, D) per clip, got {features.shape}")
-        if label and not self.toa < len(features):
-            raise DatasetError(path, f"clip has {len(features)} frames, fewer than toa {self.toa} + 1")
+        toa = int(extras["toa"]) if "toa" in extras else self.toa
+        fps = float(extras["fps"]) if "fps" in extras else self.fps
+        if label and not 0 <= toa < len(features):
+            raise DatasetError(path, f"clip has {len(features)} frames; its accident step {toa} is not one of them")
+        if not label and "toa" in extras and toa != -1:
+            raise DatasetError(path, f"a normal clip (labels [1, 0]) has toa {toa}; it must be -1")
+        if not fps > 0:
+            raise DatasetError(path, f"fps must be positive, got {fps}")
+        meta = {"path": str(path), "row": row}
+        if "frame_size" in extras:
+            size = np.asarray(extras["frame_size"]).tolist()
+            if len(size) != 2 or min(size) < 1:
+                raise DatasetError(path, f"frame_size must be (H, W) pixels, got {size}")
+            meta["frame_size"] = tuple(int(v) for v in size)
+        for key in FEATURE_EVENTS:
+            if key in extras:
+                meta[key] = None if int(extras[key]) < 0 else int(extras[key])
         if ident is None:
             video_id = path.stem if row is None else f"{path.stem}/{row}"
         else:
             ident = np.asarray(ident).item()
             video_id = ident.decode() if isinstance(ident, bytes) else str(ident)
         return FeatureClip(video_id=video_id, features=features, label=label,
-                           toa=self.toa if label else None, fps=self.fps, detections=det,
-                           meta={"path": str(path), "row": row})
+                           toa=toa if label else None, fps=fps, detections=det, meta=meta)

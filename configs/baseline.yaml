@@ -1,0 +1,42 @@
+# drive-train-baseline: a feature anticipator (DSA-RNN, AdaLEA, UString, DSTA) on DAD/UString-layout features ->
+# validation every epoch -> best checkpoint on validation -> one test -> results.{json,md}, test_scores.npz.
+#   drive-features && drive-train-baseline baseline=ustring       # the synthetic `small` data, end to end
+#   drive-train-baseline baseline=dsa train.epochs=30 seed=1
+#   drive-train-baseline baseline=dsta baseline.fusion=score
+#   drive-train-baseline -m baseline=dsa,adalea,ustring,dsta seed=0,1,2
+defaults:
+  - baseline_schema    # the structured schema (drive.training.anticipators.BaselineRunConfig)
+  - baseline: ustring  # dsa | adalea | ustring | dsta
+  - _self_
+
+seed: 0
+device: auto
+deterministic: true
+resume: null           # a run folder to continue from its newest epoch checkpoint
+
+data:
+  root: data/features/synthetic_small   # what `drive-features` writes by default
+  format: auto         # dad_features | ccd_features | a3d_features | auto
+  train_split: training
+  val_split: validation                 # null: hold out data.val_from_train of training (DAD and CCD have none)
+  test_split: testing
+  val_from_train: 0.1
+  frame_size: [720, 1280]               # (H, W) of the boxes when a file does not record it (DAD, CCD, A3D)
+
+train:
+  epochs: 20
+  batch_clips: 10
+  lr: 1.0e-3
+  protocol: corrected
+  select_metric: auc_video
+  keep_checkpoints: 2
+
+hydra:
+  run:
+    dir: ${drive.resume_or:${resume},outputs/baseline/${now:%Y-%m-%d_%H-%M-%S}}
+  output_subdir: ${drive.hydra_subdir:${resume},${now:%Y-%m-%d_%H-%M-%S}}
+  sweep:
+    dir: multirun/baseline/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false

@@ -1,0 +1,69 @@
+"""The ``baseline`` config node: which feature anticipator, its sizes and its loss weights."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+NAMES = ("dsa", "adalea", "ustring", "dsta")
+FUSIONS = ("none", "score")
+
+
+@dataclass
+class BaselineConfig:
+    """One feature anticipator (``configs/baseline/{dsa,adalea,ustring,dsta}.yaml``). A field a model does not
+    read is named with the models that do."""
+
+    name: str = "ustring"
+    """"dsa" (DSA-RNN), "adalea" (DSA-RNN with the adaptive loss), "ustring" (UString/GCRNN) or "dsta"."""
+    embed_dim: int = 256
+    """Width of the shared feature embedding of the frame and of every object (phi_x)."""
+    hidden_dim: int = 256
+    """Width of the recurrent state (the LSTM of DSA, the graph GRU of UString, the GRU of DSTA)."""
+    att_dim: int = 256
+    """dsa, adalea, dsta: width of the soft attention over objects."""
+    latent_dim: int = 128
+    """ustring: width of each node's graph embedding z (the Bayesian predictor reads all N of them)."""
+    dropout: float = 0.5
+    """Dropout before the per-step predictor (and, ustring and dsta, the auxiliary video predictor)."""
+    adalea_gamma: float = 1.0
+    """adalea: the penalty window moves earlier by gamma times the previous epoch's validation ATTC (seconds)."""
+    adalea_metric: str = "mtta"
+    """adalea: the validation metric read as that ATTC (seconds; the protocol's mean time-to-accident)."""
+    edge_scale: float = 1.0
+    """ustring: length scale of the edge weights exp(-d^2 / scale^2), d in frame-normalised coordinates."""
+    bayes_samples: int = 2
+    """ustring: weight samples of the Bayesian predictor per training step (UString: 2)."""
+    kl_weight: float = 1.0e-3
+    """ustring: weight of the variational term (log posterior - log prior) / batches per epoch (UString: 0.001)."""
+    aux_weight: float = 10.0
+    """ustring, dsta: weight of the self-attention video-level cross-entropy (UString, DSTA: 10)."""
+    ranking_weight: float = 10.0
+    """ustring: weight of the uncertainty-ranking loss (UString: 10; 0 turns it off)."""
+    temporal_window: int = 5
+    """dsta: hidden states the dynamic temporal attention aggregates (DSTA: 5)."""
+    fusion: str = "none"
+    """dsta: "none", or "score" to average the object branch's score with a frame-only branch's (late fusion)."""
+    fusion_weight: float = 0.5
+    """dsta with fusion=score: weight of the object branch's score (the frame branch gets 1 - it)."""
+
+
+def config_problems(cfg: BaselineConfig) -> list[str]:
+    """Everything wrong with a baseline config, as messages naming the key."""
+    problems = []
+    if cfg.name not in NAMES:
+        problems.append(f"baseline.name={cfg.name!r} is unknown; choose one of {', '.join(NAMES)}")
+    for key in ("embed_dim", "hidden_dim", "att_dim", "latent_dim", "bayes_samples", "temporal_window"):
+        if getattr(cfg, key) < 1:
+            problems.append(f"baseline.{key}={getattr(cfg, key)} must be at least 1")
+    if not 0 <= cfg.dropout < 1:
+        problems.append(f"baseline.dropout={cfg.dropout} must be in [0, 1)")
+    for key in ("adalea_gamma", "kl_weight", "aux_weight", "ranking_weight"):
+        if getattr(cfg, key) < 0:
+            problems.append(f"baseline.{key}={getattr(cfg, key)} must be >= 0")
+    if cfg.edge_scale <= 0:
+        problems.append(f"baseline.edge_scale={cfg.edge_scale} must be > 0")
+    if cfg.fusion not in FUSIONS:
+        problems.append(f"baseline.fusion={cfg.fusion!r} is unknown; choose one of {', '.join(FUSIONS)}")
+    if not 0 <= cfg.fusion_weight <= 1:
+        problems.append(f"baseline.fusion_weight={cfg.fusion_weight} must be in [0, 1]")
+    return problems

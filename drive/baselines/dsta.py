@@ -1,0 +1,101 @@
+"""DSTA (Karim et al., IEEE T-ITS 2022): dynamic spatial and temporal attention with a GRU.
+
+Per step: the embedded objects are averaged by a soft attention driven by the previous hidden state (dynamic
+spatial attention); the hidden state the GRU continues from is itself a per-dimension attention average of the
+last ``temporal_window`` hidden states (dynamic temporal attention, softmax over the window of tanh(h) W); the
+GRU reads the attended objects with the frame's embedding; a two-layer head gives the step's logits. A
+self-attention aggregation of all hidden states gives a video-level prediction, trained with cross-entropy
+beside the exponential loss.
+
+``fusion="score"`` adds DSTA's score-level late fusion: a frame-only GRU branch with its own head, trained with
+its own exponential loss, whose accident probability is averaged with the object branch's
+(``fusion_weight`` for the object branch).
+
+The reference multiplies the spatial weights by 10 after the softmax; here they sum to 1 over the real objects
+(the embedding that follows absorbs any fixed scale).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from .batch import FeatureBatch
+from .config import BaselineConfig
+from .layers import Head, SoftAttention, TemporalSelfAttention
+from .losses import accident_scores, exponential_loss, video_loss
+
+
+class TemporalAttention(nn.Module):
+    """(W, B, H) recent hidden states -> (B, H): sum over the window of softmax_window(tanh(h) M) * h."""
+
+    def __init__(self, hidden_dim: int):
+        super().__init__()
+        self.weight = nn.Parameter(torch.empty(hidden_dim, hidden_dim))
+        nn.init.kaiming_normal_(self.weight, a=5**0.5)
+
+    def forward(self, states: torch.Tensor) -> torch.Tensor:
+        alpha = torch.softmax(torch.tanh(states) @ self.weight, dim=0)
+        return (alpha * states).sum(dim=0)
+
+
+class DSTA(nn.Module):
+    """(B, T, 1+N, D) features -> per-step logits (B, T, 2), spatial attention (B, T, N), video logits (B, 2)."""
+
+    first_aggregated_step = 2  # the reference aggregates from the third step on, over the states so far
+
+    def __init__(self, feature_dim: int, num_objects: int, cfg: BaselineConfig):
+        super().__init__()
+        self.cfg = cfg
+        hidden = cfg.hidden_dim
+        self.embed = nn.Sequential(nn.Linear(feature_dim, hidden), nn.ReLU())
+        self.spatial = SoftAttention(hidden, hidden, cfg.att_dim)
+        self.temporal = TemporalAttention(hidden)
+        self.cell = nn.GRUCell(2 * hidden, hidden)
+        self.head = Head(hidden, dropout=(cfg.dropout, 0.0))
+        self.aggregate = TemporalSelfAttention(hidden)
+        self.video_head = Head(hidden, dropout=(cfg.dropout, 0.0))
+        if cfg.fusion == "score":
+            self.frame_cell = nn.GRUCell(hidden, hidden)
+            self.frame_head = Head(hidden, dropout=(cfg.dropout, 0.0))
+
+    def forward(self, batch: FeatureBatch) -> dict[str, torch.Tensor]:
+        x = self.embed(batch.features)
+        b, t = batch.mask.shape
+        h = x.new_zeros(b, self.cfg.hidden_dim)
+        history, logits, weights, hiddens = [], [], [], []
+        for step in range(t):
+            attended, alpha = self.spatial(h, x[:, step, 1:], batch.objects[:, step])
+            history.append(h)
+            if step >= self.first_aggregated_step:
+                h = self.temporal(torch.stack(history[-self.cfg.temporal_window:][::-1]))
+            h = self.cell(torch.cat([attended, x[:, step, 0]], dim=-1), h)
+            logits.append(self.head(h))
+            weights.append(alpha)
+            hiddens.append(h)
+        out = {"object_logits": torch.stack(logits, 1), "attention": torch.stack(weights, 1),
+               "video_logits": self.video_head(self.aggregate(torch.stack(hiddens, 1), batch.mask))}
+        out["logits"] = out["object_logits"]
+        if self.cfg.fusion == "score":
+            out["frame_logits"] = self._frame_branch(x[:, :, 0])
+            p = (self.cfg.fusion_weight * accident_scores(out["object_logits"])
+                 + (1 - self.cfg.fusion_weight) * accident_scores(out["frame_logits"]))
+            out["logits"] = torch.stack([torch.log1p(-p.clamp(max=1 - 1e-7)), torch.log(p.clamp(min=1e-7))], -1)
+        return out
+
+    def _frame_branch(self, frames: torch.Tensor) -> torch.Tensor:
+        h = frames.new_zeros(frames.shape[0], self.cfg.hidden_dim)
+        logits = []
+        for step in range(frames.shape[1]):
+            h = self.frame_cell(frames[:, step], h)
+            logits.append(self.frame_head(h))
+        return torch.stack(logits, 1)
+
+    def losses(self, batch: FeatureBatch, out: dict, context: dict) -> dict[str, torch.Tensor]:
+        terms = {"exp": exponential_loss(out["object_logits"], batch),
+                 "video": video_loss(out["video_logits"], batch)}
+        total = terms["exp"] + self.cfg.aux_weight * terms["video"]
+        if "frame_logits" in out:
+            terms["exp_frame"] = exponential_loss(out["frame_logits"], batch)
+            total = total + terms["exp_frame"]
+        return {**terms, "loss": total}

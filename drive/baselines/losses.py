@@ -1,0 +1,53 @@
+"""The losses of the feature anticipators, as their papers define them.
+
+Every model emits per-step logits (B, T, 2) over {normal, accident}. The shared supervised term is the
+exponential loss of DSA-RNN (Chan et al. 2016) in UString's form: for a positive clip the cross-entropy towards
+"accident" at step t is weighted by
+
+    w_t = exp(-max(0, (toa - t - 1) / fps - shift))
+
+(full weight from one step before the accident on, decaying by e per second before it), and for a negative clip
+the cross-entropy towards "normal" has weight 1. ``shift`` (seconds) is 0 except for AdaLEA, which moves the
+full-weight window earlier by a multiple of the previous epoch's validation time-to-accident. The per-step terms
+are summed over the clip's steps and averaged over the batch, as the reference implementations do.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+from .batch import FeatureBatch
+
+
+def earliness_weight(batch: FeatureBatch, shift: float = 0.0) -> torch.Tensor:
+    """(B, T) weight of each step's positive cross-entropy (1 for negatives); see the module docstring."""
+    steps = torch.arange(batch.mask.shape[1], dtype=torch.float32, device=batch.mask.device)
+    lead = (batch.toa[:, None] - steps[None] - 1) / batch.fps[:, None] - shift
+    weight = torch.exp(-torch.clamp(lead, min=0))
+    return torch.where(batch.labels[:, None] == 1, weight, torch.ones_like(weight))
+
+
+def exponential_loss(logits: torch.Tensor, batch: FeatureBatch, shift: float = 0.0) -> torch.Tensor:
+    """Weighted per-step cross-entropy, summed over real steps, mean over clips (a scalar)."""
+    target = batch.labels[:, None].expand_as(batch.mask)
+    ce = F.cross_entropy(logits.reshape(-1, 2), target.reshape(-1), reduction="none").view_as(batch.mask)
+    per_step = earliness_weight(batch, shift) * ce * batch.mask
+    return per_step.sum(dim=1).mean()
+
+
+def video_loss(logits: torch.Tensor, batch: FeatureBatch) -> torch.Tensor:
+    """Cross-entropy of one video-level prediction (B, 2) per clip (UString's and DSTA's auxiliary loss)."""
+    return F.cross_entropy(logits, batch.labels)
+
+
+def uncertainty_ranking_loss(uncertainty: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """UString's ranking of uncertainty over time: sum over steps of max(0, U_t - U_{t-1}), with U_{-1} = 0,
+    mean over clips. ``uncertainty`` (B, T); padded steps add nothing."""
+    previous = torch.cat([torch.zeros_like(uncertainty[:, :1]), uncertainty[:, :-1]], dim=1)
+    return (torch.relu(uncertainty - previous) * mask).sum(dim=1).mean()
+
+
+def accident_scores(logits: torch.Tensor) -> torch.Tensor:
+    """(B, T, 2) logits -> (B, T) probability of "accident"."""
+    return torch.softmax(logits, dim=-1)[..., 1]

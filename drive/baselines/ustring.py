@@ -1,0 +1,155 @@
+"""UString / GCRNN (Bao, Yu, Kong, ACM MM 2020): uncertainty-based accident anticipation on a graph of objects.
+
+Per step: the frame's and the objects' features are embedded (phi_x); each object node carries [object, frame]
+embeddings; two graph convolutions over an object graph weighted by box geometry (:func:`.layers.box_adjacency`)
+give a latent z per node, the second one also reading the recurrent state; a Bayesian two-layer predictor
+(Bayes by backprop) reads all nodes' z and gives the step's logits, averaged over ``bayes_samples`` weight draws
+in training; a graph GRU (its gates graph convolutions) updates the per-node recurrent state from [x, z].
+
+Losses (UString's defaults as weights): the exponential loss; the variational term (log posterior - log prior)
+of each draw, divided by the batches per epoch; the uncertainty-ranking loss, which asks the epistemic
+uncertainty (trace of the covariance of the drawn probabilities) not to grow from one step to the next; and the
+cross-entropy of a video-level prediction from the self-attention aggregation of the hidden states.
+
+Scoring (``model.eval()``) uses the posterior mean weights, so the scores are deterministic;
+:meth:`UString.uncertainty` draws weights to measure the aleatoric and epistemic uncertainty.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from .batch import FeatureBatch
+from .config import BaselineConfig
+from .layers import BayesianLinear, DenseGCN, Head, TemporalSelfAttention, box_adjacency
+from .losses import exponential_loss, uncertainty_ranking_loss, video_loss
+
+
+class GraphGRU(nn.Module):
+    """A GRU cell whose gates are graph convolutions: x (B, N, in), h (B, N, H), Â (B, N, N) -> new h."""
+
+    def __init__(self, in_dim: int, hidden_dim: int):
+        super().__init__()
+        self.x_gates = DenseGCN(in_dim, 3 * hidden_dim)  # update, reset, candidate: one product for the three
+        self.h_gates = DenseGCN(hidden_dim, 2 * hidden_dim)
+        self.h_candidate = DenseGCN(hidden_dim, hidden_dim)
+
+    def forward(self, x: torch.Tensor, h: torch.Tensor, adjacency: torch.Tensor) -> torch.Tensor:
+        xz, xr, xh = self.x_gates(x, adjacency).chunk(3, dim=-1)
+        hz, hr = self.h_gates(h, adjacency).chunk(2, dim=-1)
+        z, r = torch.sigmoid(xz + hz), torch.sigmoid(xr + hr)
+        candidate = torch.tanh(xh + self.h_candidate(r * h, adjacency))
+        return z * h + (1 - z) * candidate
+
+
+class BayesianPredictor(nn.Module):
+    """Two Bayesian linear layers (in -> 64 -> 2) with a ReLU; ``log_prior``/``log_posterior`` of the last draw."""
+
+    def __init__(self, in_dim: int, hidden: int = 64):
+        super().__init__()
+        self.l1, self.l2 = BayesianLinear(in_dim, hidden), BayesianLinear(hidden, 2)
+
+    def forward(self, x: torch.Tensor, sample: bool) -> torch.Tensor:
+        return self.l2(torch.relu(self.l1(x, sample)), sample)
+
+    def log_prior(self) -> torch.Tensor:
+        return self.l1.log_prior + self.l2.log_prior
+
+    def log_posterior(self) -> torch.Tensor:
+        return self.l1.log_posterior + self.l2.log_posterior
+
+
+def uncertainties(probabilities: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(S, B, 2) class probabilities of S weight draws -> aleatoric and epistemic uncertainty (B,), each the trace
+    of its covariance: E[diag(p) - p p^T] and E[(p - p̄)(p - p̄)^T] (Kwon et al., as UString computes them)."""
+    aleatoric = (probabilities - probabilities**2).sum(-1).mean(0)
+    epistemic = ((probabilities - probabilities.mean(0)) ** 2).sum(-1).mean(0)
+    return aleatoric, epistemic
+
+
+class UString(nn.Module):
+    """(B, T, 1+N, D) features and (B, T, N, 4) boxes -> per-step logits (B, T, 2), epistemic uncertainty (B, T)
+    (training), video logits (B, 2)."""
+
+    def __init__(self, feature_dim: int, num_objects: int, cfg: BaselineConfig):
+        super().__init__()
+        self.cfg, self.num_objects = cfg, num_objects
+        hidden, latent = cfg.hidden_dim, cfg.latent_dim
+        self.embed = nn.Sequential(nn.Linear(feature_dim, hidden), nn.ReLU())
+        self.gcn1 = DenseGCN(2 * hidden, hidden, bias=False)
+        self.gcn2 = DenseGCN(2 * hidden, latent, bias=False)
+        self.rnn = GraphGRU(2 * hidden + latent, hidden)
+        self.predictor = BayesianPredictor(num_objects * latent)
+        self.aggregate = TemporalSelfAttention(2 * hidden)
+        self.video_head = Head(2 * hidden, dropout=(cfg.dropout, 0.0))
+
+    def forward(self, batch: FeatureBatch) -> dict[str, torch.Tensor]:
+        x = self.embed(batch.features)
+        b, t = batch.mask.shape
+        h = x.new_zeros(b, self.num_objects, self.cfg.hidden_dim)
+        adjacency = box_adjacency(batch.boxes, batch.objects, self.cfg.edge_scale)  # (B, T, N, N)
+        sampling = self.training
+        logits, epistemic, kl, states = [], [], x.new_zeros(()), []
+        for step in range(t):
+            frame = x[:, step, :1].expand(-1, self.num_objects, -1)
+            nodes = torch.cat([x[:, step, 1:], frame], dim=-1)
+            a = adjacency[:, step]
+            z = self.gcn2(torch.cat([torch.relu(self.gcn1(nodes, a)), h], dim=-1), a)
+            flat = z.reshape(b, -1)
+            if sampling:
+                draws = []
+                for _ in range(self.cfg.bayes_samples):
+                    draws.append(self.predictor(flat, sample=True))
+                    kl = kl + (self.predictor.log_posterior() - self.predictor.log_prior()) / self.cfg.bayes_samples
+                draws = torch.stack(draws)
+                logits.append(draws.mean(0))
+                epistemic.append(uncertainties(torch.softmax(draws, -1))[1])
+            else:
+                logits.append(self.predictor(flat, sample=False))
+            h = self.rnn(torch.cat([nodes, z], dim=-1), h, a)
+            states.append(torch.cat([h.mean(1), h.max(1).values], dim=-1))
+        out = {"logits": torch.stack(logits, 1),
+               "video_logits": self.video_head(self.aggregate(torch.stack(states, 1), batch.mask))}
+        if sampling:
+            out["epistemic"], out["kl"] = torch.stack(epistemic, 1), kl
+        return out
+
+    def losses(self, batch: FeatureBatch, out: dict, context: dict) -> dict[str, torch.Tensor]:
+        terms = {"exp": exponential_loss(out["logits"], batch), "video": video_loss(out["video_logits"], batch),
+                 "kl": out["kl"] / context.get("batches", 1),
+                 "ranking": uncertainty_ranking_loss(out["epistemic"], batch.mask)}
+        total = (terms["exp"] + self.cfg.kl_weight * terms["kl"] + self.cfg.aux_weight * terms["video"]
+                 + self.cfg.ranking_weight * terms["ranking"])
+        return {**terms, "loss": total}
+
+    @torch.no_grad()
+    def uncertainty(self, batch: FeatureBatch, samples: int = 10, generator_seed: int = 0) -> dict[str, torch.Tensor]:
+        """Mean accident probability (B, T) and aleatoric/epistemic uncertainty (B, T) over ``samples`` weight
+        draws, from a fixed seed (the global generator's state is restored afterwards)."""
+        state = torch.random.get_rng_state()
+        torch.manual_seed(generator_seed)
+        try:
+            was = self.training
+            self.train()
+            for module in self.modules():  # draws of the Bayesian layers only: no dropout
+                if isinstance(module, nn.Dropout):
+                    module.eval()
+            probs = []
+            for _ in range(samples):
+                probs.append(torch.softmax(self._sampled_logits(batch), -1))
+            self.train(was)
+        finally:
+            torch.random.set_rng_state(state)
+        p = torch.stack(probs)  # (S, B, T, 2)
+        s, b, t, _ = p.shape
+        aleatoric, epistemic = uncertainties(p.reshape(s, b * t, 2))
+        return {"score": p[..., 1].mean(0), "aleatoric": aleatoric.view(b, t), "epistemic": epistemic.view(b, t)}
+
+    def _sampled_logits(self, batch: FeatureBatch) -> torch.Tensor:
+        saved = self.cfg.bayes_samples
+        self.cfg.bayes_samples = 1
+        try:
+            return self.forward(batch)["logits"]
+        finally:
+            self.cfg.bayes_samples = saved

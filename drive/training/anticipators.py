@@ -1,0 +1,274 @@
+"""``drive-train-baseline``: the field's feature anticipators (DSA-RNN, AdaLEA, UString, DSTA) trained by one
+supervised loop on the shared run skeleton (:class:`~drive.training.workspace.Workspace`): the same run folder,
+preflight, resume, selection on validation, one test, ``results.json`` and ``test_scores.npz`` as ``drive-train``,
+so their numbers sit in one table with DRIVE's.
+
+The data are feature clips in the DAD/UString layout (``dad_features``: what ``drive-features`` writes and DAD's
+own release; ``ccd_features`` and ``a3d_features``: UString's CCD and A3D). DAD and CCD have no validation
+split; with ``data.val_split: null`` a held-out tenth of the training clips (``data.val_from_train``, every
+k-th clip of each class) is the validation split, so nothing is selected on the test split (the reference
+implementations select on test, ``field_survey.md`` §3.1).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..baselines import BaselineConfig, accident_scores, build_baseline, collate_features, config_problems
+from ..data import open_dataset
+from ..data.errors import DatasetError
+from ..evaluation.protocols import PROTOCOLS, evaluate
+from .episodes import EVENT_KEYS, event_step
+from .preflight import PreflightError, _at_least, _choice, device_problems, metric_names
+from .rl import check_finite
+from .saliency import resolve_device
+from .workspace import ScheduleConfig, Workspace, limit_clips, saved_config
+
+log = logging.getLogger("drive.training.anticipators")
+
+
+@dataclass
+class FeatureDataConfig:
+    """Which feature dataset to read (the ``data`` node of ``configs/baseline.yaml``)."""
+
+    root: str = "data/features/synthetic_small"
+    """A feature folder (``drive-features`` writes ``<out>/features/<split>/*.npz``; DAD's, CCD's or A3D's)."""
+    format: str = "auto"
+    """"dad_features", "ccd_features", "a3d_features" or "auto" (detect the layout)."""
+    train_split: str = "training"
+    val_split: str | None = "validation"
+    """None: hold out ``val_from_train`` of the training clips instead (DAD and CCD have no validation split)."""
+    test_split: str | None = "testing"
+    val_from_train: float = 0.1
+    """With ``val_split: null``: the fraction of training clips, per class, held out for validation."""
+    frame_size: list[int] = field(default_factory=lambda: [720, 1280])
+    """(H, W) pixels of the boxes when a file does not record its own (DAD, CCD and A3D frames: 720 x 1280)."""
+
+
+@dataclass
+class BaselineLoop(ScheduleConfig):
+    """The supervised schedule (the ``train`` node)."""
+
+    epochs: int = 20
+    batch_clips: int = 10
+    """Clips per optimisation step (UString and DSTA: 10)."""
+    lr: float = 1e-3
+    weight_decay: float = 0.0
+    grad_clip: float = 10.0
+    """Largest gradient norm (0: no clipping)."""
+    keep_checkpoints: int = 2
+
+
+@dataclass
+class BaselineRunConfig:
+    """``drive-train-baseline`` (``configs/baseline.yaml``)."""
+
+    data: FeatureDataConfig = field(default_factory=FeatureDataConfig)
+    baseline: BaselineConfig = field(default_factory=BaselineConfig)
+    train: BaselineLoop = field(default_factory=BaselineLoop)
+    seed: int = 0
+    device: str = "auto"
+    deterministic: bool = True
+    resume: str | None = None
+    """A run folder to continue from its newest epoch checkpoint (its saved config is used)."""
+
+
+class FeatureSplit:
+    """A split's feature clips as the loop reads them: clip i -> the dict :func:`collate_features` stacks."""
+
+    def __init__(self, dataset, frame_size: tuple[int, int]):
+        self.dataset, self.frame_size = dataset, tuple(frame_size)
+
+    def __len__(self) -> int:
+        return len(self.dataset)
+
+    def item(self, i: int) -> dict:
+        clip = self.dataset[i]
+        if clip.detections is not None and clip.detections.shape[:2] != (len(clip.features),
+                                                                          clip.features.shape[1] - 1):
+            raise DatasetError(clip.meta.get("path", clip.video_id),
+                               f"det is {clip.detections.shape}; data {clip.features.shape} needs "
+                               f"({len(clip.features)}, {clip.features.shape[1] - 1}, 6)")
+        return {"features": clip.features, "detections": clip.detections, "label": clip.label, "toa": clip.toa,
+                "fps": clip.fps, "frame_size": tuple(clip.meta.get("frame_size") or self.frame_size),
+                "video_id": clip.video_id, "meta": clip.meta}
+
+
+def held_out(labels: np.ndarray, fraction: float) -> np.ndarray:
+    """Indices of every k-th clip of each class (k = round(1 / fraction)), at least one per class."""
+    step = max(1, round(1 / fraction))
+    picked = [np.flatnonzero(labels == c)[::step] for c in (0, 1)]
+    return np.sort(np.concatenate(picked))
+
+
+class BaselineWorkspace(Workspace):
+    """One feature anticipator's run (see the module docstring)."""
+
+    kind = "baseline"
+
+    def preflight(self) -> None:
+        cfg = self.cfg
+        problems = device_problems(cfg.device) + config_problems(cfg.baseline)
+        loop = cfg.train
+        _choice(problems, "train.protocol", loop.protocol, sorted(PROTOCOLS))
+        if loop.protocol in PROTOCOLS and loop.select_metric not in metric_names(loop.protocol):
+            problems.append(f"train.select_metric={loop.select_metric!r} is not a metric of the {loop.protocol!r} "
+                            f"protocol; it reports {', '.join(sorted(metric_names(loop.protocol)))}")
+        if cfg.baseline.name == "adalea" and loop.protocol in PROTOCOLS \
+                and cfg.baseline.adalea_metric not in metric_names(loop.protocol):
+            problems.append(f"baseline.adalea_metric={cfg.baseline.adalea_metric!r} is not a metric of the "
+                            f"{loop.protocol!r} protocol")
+        for key in ("epochs", "batch_clips", "keep_checkpoints", "max_train_clips", "max_val_clips",
+                    "max_test_clips"):
+            _at_least(problems, f"train.{key}", getattr(loop, key))
+        if loop.lr <= 0 or loop.weight_decay < 0 or loop.grad_clip < 0:
+            problems.append("train.lr must be > 0, train.weight_decay and train.grad_clip >= 0")
+        if cfg.data.val_split is None and not 0 < cfg.data.val_from_train < 0.5:
+            problems.append(f"data.val_from_train={cfg.data.val_from_train} must be in (0, 0.5)")
+        if len(cfg.data.frame_size) != 2 or min(cfg.data.frame_size) < 1:
+            problems.append(f"data.frame_size={cfg.data.frame_size} must be (H, W) pixels")
+        if not problems:
+            problems += self._data_problems()
+        if problems:
+            raise PreflightError(problems)
+        self.device = resolve_device(cfg.device)
+
+    def _open(self, split: str):
+        return open_dataset(self.cfg.data.root, self.cfg.data.format, split)
+
+    def _data_problems(self) -> list[str]:
+        data = self.cfg.data
+        if not Path(data.root).exists():
+            return [f"data.root={data.root}: no such folder (drive-features writes one)"]
+        problems, shapes = [], {}
+        for role, split in (("train", data.train_split), ("validation", data.val_split), ("test", data.test_split)):
+            if split is None:
+                continue
+            try:
+                dataset = self._open(split)
+            except (DatasetError, ValueError) as err:
+                problems.append(f"data.{'val' if role == 'validation' else role}_split={split}: {err}")
+                continue
+            labels = {label for *_, label in getattr(dataset, "index", [])} or {dataset[0].label}
+            if role != "train" and labels != {0, 1}:
+                problems.append(f"{data.root} {split}: needs accident and normal clips (AUC and AP need both); "
+                                f"has only label {labels}")
+            first = dataset[0]
+            shapes[split] = first.features.shape[1:]
+        if len(set(shapes.values())) > 1:
+            problems.append(f"{data.root}: the splits' features differ in (slots, dim): {shapes}")
+        return problems
+
+    def setup(self, resumed: dict | None) -> None:
+        cfg = self.cfg
+        frame_size = tuple(cfg.data.frame_size)
+        train = self._open(cfg.data.train_split)
+        if cfg.data.val_split is None:
+            labels = np.array([label for *_, label in train.index]) if hasattr(train, "index") else \
+                np.array([train[i].label for i in range(len(train))])
+            val_idx = held_out(labels, cfg.data.val_from_train)
+            rest = np.setdiff1d(np.arange(len(train)), val_idx)
+            val = torch.utils.data.Subset(train, val_idx.tolist())
+            train = torch.utils.data.Subset(train, rest.tolist())
+        else:
+            val = self._open(cfg.data.val_split)
+        test = self._open(cfg.data.test_split) if cfg.data.test_split else None
+        self.splits = {"train": FeatureSplit(limit_clips(train, cfg.train.max_train_clips), frame_size),
+                       "val": FeatureSplit(limit_clips(val, cfg.train.max_val_clips), frame_size)}
+        if test is not None:
+            self.splits["test"] = FeatureSplit(limit_clips(test, cfg.train.max_test_clips), frame_size)
+        first = self.splits["train"].item(0)["features"]
+        self.model = build_baseline(cfg.baseline, first.shape[-1], first.shape[1] - 1).to(self.device)
+        self.optimizer = torch.optim.Adam(self.model.parameters(), lr=cfg.train.lr,
+                                          weight_decay=cfg.train.weight_decay)
+        self.attc = 0.0  # AdaLEA: the previous epoch's validation ATTC (seconds)
+        if resumed is not None:
+            self.model.load_state_dict(resumed["baseline"])
+            self.optimizer.load_state_dict(resumed["loop"]["optimizer"])
+            self.attc = resumed["loop"]["attc"]
+        if self.writer is not None:
+            self.writer.add_scalar("model/parameters", sum(p.numel() for p in self.model.parameters()))
+
+    def _batches(self, split: str, order: list[int]):
+        data, size = self.splits[split], self.cfg.train.batch_clips
+        for first in range(0, len(order), size):
+            chosen = order[first:first + size]
+            items = [data.item(i) for i in chosen]
+            yield chosen, items, collate_features(items).to(self.device)
+
+    def train_epoch(self, epoch: int) -> dict:
+        self.model.train()
+        order = torch.randperm(len(self.splits["train"])).tolist()  # seeded by seed_everything
+        batches = math.ceil(len(order) / self.cfg.train.batch_clips)
+        context = {"attc": self.attc, "batches": batches}
+        sums: dict[str, float] = {}
+        for _, _, batch in self._batches("train", order):
+            out = self.model(batch)
+            terms = self.model.losses(batch, out, context)
+            self.optimizer.zero_grad(set_to_none=True)
+            terms["loss"].backward()
+            if self.cfg.train.grad_clip > 0:
+                torch.nn.utils.clip_grad_norm_(self.model.parameters(), self.cfg.train.grad_clip)
+            self.optimizer.step()
+            for key, value in terms.items():
+                sums[key] = sums.get(key, 0.0) + float(value.detach()) / batches
+        logs = {f"loss/{key}": value for key, value in sums.items()}
+        check_finite(logs, epoch)
+        if self.writer is not None:
+            for key, value in logs.items():
+                self.writer.add_scalar(key, value, epoch)
+            self.writer.add_scalar("train/attc_shift", self.attc, epoch)
+        return {"train_loss": sums["loss"], **({"adalea_attc": self.attc} if self.cfg.baseline.name == "adalea"
+                                               else {})}
+
+    @torch.no_grad()
+    def score(self, split: str) -> tuple[dict, dict]:
+        self.model.eval()
+        data = self.splits[split]
+        scores, items = [], []
+        for _, chunk, batch in self._batches(split, list(range(len(data)))):
+            probs = accident_scores(self.model(batch)["logits"]).cpu().numpy().astype(np.float64)
+            for row, item in enumerate(chunk):
+                scores.append(probs[row, : len(item["features"])])
+                items.append({k: v for k, v in item.items() if k != "features"})
+        labels = np.array([i["label"] for i in items])
+        toas = np.array([-1 if i["toa"] is None else i["toa"] for i in items])
+        fps = np.array([i["fps"] for i in items], float)
+        metrics = evaluate(scores, labels, toas, fps, protocol=self.cfg.train.protocol)
+        if split == "val" and self.cfg.baseline.name == "adalea":
+            value = metrics.get(self.cfg.baseline.adalea_metric)
+            self.attc = float(value) if value is not None and math.isfinite(value) else 0.0  # for the next epoch
+        nan = [np.full((len(s), 2), np.nan, np.float32) for s in scores]
+        played = {"scores": scores, "labels": labels, "toas": toas, "fps": fps,
+                  "video_ids": [i["video_id"] for i in items], "risk": [None] * len(items),
+                  "fixations": nan, "gt_fixations": nan,  # a feature model has no fixations
+                  "gt_fixation_mask": [np.zeros(len(s), bool) for s in scores],
+                  **{key: [event_step(i["meta"], name) for i in items] for key, name in EVENT_KEYS.items()}}
+        return metrics, played
+
+    def model_state(self, epoch: int) -> dict:
+        first = self.splits["train"].item(0)["features"]
+        return {"baseline": self.model.state_dict(), "baseline_config": asdict(self.cfg.baseline),
+                "feature_dim": int(first.shape[-1]), "num_objects": int(first.shape[1] - 1)}
+
+    def loop_state(self) -> dict:
+        return {"optimizer": self.optimizer.state_dict(), "attc": self.attc}
+
+    def load_model(self, payload: dict) -> None:
+        self.model.load_state_dict(payload["baseline"])
+
+
+def train_baseline(cfg: BaselineRunConfig, run_dir: str | Path, writer=None) -> dict:
+    """Train a feature anticipator, select it on validation, test it once; return the summary."""
+    return BaselineWorkspace(cfg, run_dir, writer).run()
+
+
+def resume_baseline_config(run_dir: str | Path, overrides: dict | None = None) -> BaselineRunConfig:
+    """The config a baseline run was started with, set to resume it (see ``workspace.saved_config``)."""
+    return saved_config(BaselineRunConfig, "baseline", run_dir, overrides, app="drive-train-baseline")

@@ -1,0 +1,308 @@
+"""``drive-features``: frame and per-object features of any dataset the package reads, in the DAD/UString layout.
+
+For every clip of the configured splits it writes ``<out>/features/<split>/<stem>.npz`` with
+
+* ``data`` (T, 1+N, D): the frame's feature (the spatial mean of the backbone's feature map) then N object
+  features (RoI-aligned on the same map, :func:`drive.vision.objects.roi_align`), zeros for empty slots;
+* ``det`` (T, N, 6): the boxes (x1, y1, x2, y2, score, class) in pixels of the frames the features were computed
+  on, zeros for empty slots, at most ``boxes.max_objects`` per frame, largest first;
+* ``labels`` (2,) one-hot ([0, 1] = accident), ``ID`` the clip's video id;
+* beyond DAD's keys (readers of the DAD layout ignore them): ``toa`` (accident step, -1 for a normal clip),
+  ``fps`` (steps per second), ``frame_size`` (H, W) and, for synthetic clips, the event steps ``onset``,
+  ``cue`` and ``near_miss_onset`` (-1 for none).
+
+T is the clip's sampled steps (``data.frame_interval``), so the features line up step for step with what the
+agent's environment plays. The backbone is a saliency network's multi-level feature map: the configured
+checkpoint, an MLNet built on the user's VGG-16 weights file, or, when neither is given, a light network
+pretrained first on the training split's attention maps (into ``<out>/saliency``, as ``drive-train`` does).
+Boxes come from the synthetic generator's ground truth (``Clip.meta["boxes"]``) or from the user's detections
+(``boxes.source=file``, see :class:`BoxConfig`).
+
+The run is resumable and never mixes two settings: ``<out>/features.json`` records what the features were made
+with; a clip whose file is present and readable is skipped, a damaged one is recomputed, and a folder holding
+features made otherwise (or anything that is not a feature folder) is refused before any compute.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import re
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from ..data.errors import DatasetError
+from ..data.video import atomic_write_text
+from ..fileio import partial_path
+from ..seeding import seed_everything
+from ..vision.attention import to_tensor
+from ..vision.objects import frame_feature, roi_align
+from .preflight import PreflightError, data_problems, device_problems, saliency_model_problems
+from .rl import SaliencyStage, saliency_model
+from .saliency import DataConfig, SaliencyModelConfig, ensure_data, open_split, resolve_device
+
+log = logging.getLogger("drive.training.features")
+
+MANIFEST = "features.json"
+SOURCES = ("synthetic", "file")
+EVENTS = ("onset", "cue", "near_miss_onset")
+
+
+@dataclass
+class BoxConfig:
+    """Where the object boxes come from (the ``boxes`` config node)."""
+
+    source: str = "synthetic"
+    """"synthetic": the generator's ground truth of every road user (``Clip.meta["boxes"]``); "file": the
+    user's detections, one ``<detections>/<video_id>.npy`` per video."""
+    detections: str | None = None
+    """source=file: a folder holding ``<video_id>.npy`` (a video id with "/" is a subfolder path), each (F, M, 6)
+    float (x1, y1, x2, y2, score, class) per *source* frame in source pixels; rows with score <= min_score or no
+    area are empty. Needs ``data.transform: none`` (boxes are not mapped through a resize)."""
+    max_objects: int = 19
+    """Object slots per frame (DAD, CCD, A3D: 19); the largest boxes are kept."""
+    min_score: float = 0.0
+    """Boxes with a score at or below this are dropped."""
+
+
+@dataclass
+class FeaturesConfig:
+    """``drive-features`` (``configs/features.yaml``)."""
+
+    data: DataConfig = field(default_factory=DataConfig)
+    saliency: SaliencyModelConfig = field(default_factory=SaliencyModelConfig)
+    """The backbone: ``saliency.checkpoint`` (any saliency checkpoint's encoder), or ``saliency.name=mlnet`` with
+    ``saliency.vgg16_weights`` (the VGG-16 trunk from the user's weights file), or neither (pretrained now)."""
+    pretrain: SaliencyStage = field(default_factory=SaliencyStage)
+    boxes: BoxConfig = field(default_factory=BoxConfig)
+    out: str = "data/features/synthetic_small"
+    """The feature folder: written here and nowhere else (the pretrained backbone goes to ``<out>/saliency``)."""
+    cells: int = 2
+    """RoI-align bins per side of a box (averaged into one vector)."""
+    batch_frames: int = 32
+    """Frames per backbone forward."""
+    dtype: str = "float16"
+    """"float16" (half the disk) or "float32" for ``data``."""
+    seed: int = 0
+    device: str = "auto"
+    deterministic: bool = True
+
+
+def preflight(cfg: FeaturesConfig) -> None:
+    problems = device_problems(cfg.device)
+    if cfg.boxes.source not in SOURCES:
+        problems.append(f"boxes.source={cfg.boxes.source!r} is unknown; choose one of {', '.join(SOURCES)}")
+    if cfg.boxes.source == "file":
+        if not cfg.boxes.detections:
+            problems.append("boxes.source=file needs boxes.detections=DIR (one <video_id>.npy per video)")
+        elif not Path(cfg.boxes.detections).is_dir():
+            problems.append(f"boxes.detections={cfg.boxes.detections}: no such folder")
+        if cfg.data.transform != "none":
+            problems.append("boxes.source=file reads boxes in source-video pixels: set data.transform=none")
+    if cfg.boxes.max_objects < 1:
+        problems.append(f"boxes.max_objects={cfg.boxes.max_objects} must be at least 1")
+    if cfg.cells < 1 or cfg.batch_frames < 1:
+        problems.append("cells and batch_frames must be at least 1")
+    if cfg.dtype not in ("float16", "float32"):
+        problems.append(f"dtype={cfg.dtype!r} must be float16 or float32")
+    if cfg.saliency.checkpoint or cfg.saliency.vgg16_weights:
+        problems += saliency_model_problems(cfg.saliency, needs_maps=False)
+    problems += _out_problems(cfg)
+    if not problems:
+        ensure_data(cfg.data)
+        problems += data_problems(cfg.data, _splits(cfg))
+    if not problems and cfg.boxes.source == "synthetic":
+        clip = open_split(cfg.data, cfg.data.train_split, maps=False)[0]
+        if "boxes" not in clip.meta:
+            problems.append(f"{cfg.data.root}: clip {clip.video_id} has no ground-truth boxes (boxes/ files: the "
+                            "synthetic generator writes them; `drive-synth ... boxes_only=true` adds them to a "
+                            "dataset generated before); for real data use boxes.source=file")
+    if problems:
+        raise PreflightError(problems)
+
+
+def _splits(cfg: FeaturesConfig) -> dict[str, str]:
+    names = {"train": cfg.data.train_split, "validation": cfg.data.val_split, "test": cfg.data.test_split}
+    return {role: name for role, name in names.items() if name}
+
+
+def settings(cfg: FeaturesConfig) -> dict:
+    """What the features depend on (the manifest compares it on every run into the same folder)."""
+    backbone = asdict(cfg.saliency)
+    for key in ("checkpoint", "vgg16_weights"):
+        if backbone[key]:
+            backbone[f"{key}_sha256"] = file_digest(backbone[key])
+    if not (cfg.saliency.checkpoint or cfg.saliency.vgg16_weights):
+        backbone["pretrained_here"] = {**asdict(cfg.pretrain), "seed": cfg.seed}
+    data = {k: v for k, v in asdict(cfg.data).items() if k not in ("maps", "synthetic_preset")}
+    return {"data": data, "backbone": backbone, "boxes": asdict(cfg.boxes), "cells": cfg.cells, "dtype": cfg.dtype}
+
+
+def file_digest(path: str | Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _out_problems(cfg: FeaturesConfig) -> list[str]:
+    out = Path(cfg.out)
+    if not out.exists() or (out.is_dir() and not any(out.iterdir())):
+        return []
+    if not out.is_dir():
+        return [f"out={out} exists and is not a folder"]
+    manifest = out / MANIFEST
+    if not manifest.is_file():
+        return [f"out={out} is not empty and holds no {MANIFEST}: not a feature folder this app wrote; choose an "
+                "absent or empty folder"]
+    try:
+        saved = json.loads(manifest.read_text())["settings"]
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        return [f"{manifest}: unreadable ({err}); choose another out= or delete the folder"]
+    wanted = settings(cfg)
+    differs = sorted(k for k in set(saved) | set(wanted) if saved.get(k) != wanted.get(k))
+    if differs:
+        return [f"out={out} holds features made with other settings ({', '.join(differs)} differ); choose another "
+                "out= or delete the folder"]
+    return []
+
+
+def clip_stem(video_id: str) -> str:
+    """A file name for a video id: ``1/002`` -> ``1__002`` (anything outside [A-Za-z0-9._-] becomes ``_``)."""
+    return re.sub(r"[^A-Za-z0-9._-]", "_", video_id.replace("/", "__"))
+
+
+def select_boxes(boxes: np.ndarray, max_objects: int, min_score: float, size: tuple[int, int]) -> np.ndarray:
+    """(T, M, 6) boxes -> (T, max_objects, 6): per frame, the boxes with score > ``min_score`` and positive area
+    after clipping to the (H, W) frame, largest first, zero-padded."""
+    height, width = size
+    out = np.zeros((len(boxes), max_objects, 6), np.float32)
+    for t, frame in enumerate(np.asarray(boxes, np.float32)):
+        if not len(frame):
+            continue
+        clipped = frame.copy()
+        clipped[:, [0, 2]] = clipped[:, [0, 2]].clip(0, width)
+        clipped[:, [1, 3]] = clipped[:, [1, 3]].clip(0, height)
+        area = (clipped[:, 2] - clipped[:, 0]) * (clipped[:, 3] - clipped[:, 1])
+        keep = np.flatnonzero((clipped[:, 4] > min_score) & (area > 0))
+        keep = keep[np.argsort(-area[keep], kind="stable")][:max_objects]
+        out[t, : len(keep)] = clipped[keep]
+    return out
+
+
+def user_boxes(folder: str | Path, clip) -> np.ndarray:
+    """A clip's (T, M, 6) boxes from the user's ``<folder>/<video_id>.npy``, at the clip's source frames."""
+    path = Path(folder) / f"{clip.video_id}.npy"
+    if not path.is_file():
+        raise DatasetError(path, f"no detections for video {clip.video_id}")
+    try:
+        boxes = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as err:
+        raise DatasetError(path, f"unreadable detections: {err}") from None
+    frames = clip.frame_indices if clip.frame_indices is not None else np.arange(clip.num_frames)
+    if boxes.ndim != 3 or boxes.shape[-1] != 6:
+        raise DatasetError(path, f"detections must be (frames, boxes, 6), got {boxes.shape}")
+    if len(boxes) <= int(frames.max()):
+        raise DatasetError(path, f"detections cover {len(boxes)} frames; the clip reads frame {int(frames.max())}")
+    if not np.isfinite(boxes).all():
+        raise DatasetError(path, "detections hold NaN or infinite values")
+    return boxes[frames]
+
+
+class FeatureWriter:
+    """Computes and writes the feature files of every clip (see the module docstring)."""
+
+    def __init__(self, cfg: FeaturesConfig):
+        self.cfg, self.out = cfg, Path(cfg.out)
+        self.device = resolve_device(cfg.device)
+
+    def run(self) -> dict:
+        cfg = self.cfg
+        seed_everything(cfg.seed, cfg.deterministic)
+        preflight(cfg)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self._write_manifest(complete=False)
+        # a pretraining killed half-way continues from its last epoch; a finished one is reused as it is
+        stage = SimpleNamespace(data=cfg.data, saliency=cfg.saliency, pretrain=cfg.pretrain, seed=cfg.seed,
+                                resume=True)
+        self.model = saliency_model(stage, self.out, self.device).eval()
+        self.dim = None
+        counts = {}
+        for split in _splits(cfg).values():
+            counts[split] = self._split(split)
+        summary = {"splits": counts, "dim": self.dim if self.dim is not None else self._saved_dim()}
+        self._write_manifest(complete=True, summary=summary)
+        return summary
+
+    def _saved_dim(self) -> int:
+        first = next((self.out / "features").glob("*/*.npz"))
+        with np.load(first, allow_pickle=False) as archive:
+            return int(archive["data"].shape[-1])
+
+    def _write_manifest(self, complete: bool, summary: dict | None = None) -> None:
+        atomic_write_text(self.out / MANIFEST, json.dumps(
+            {"settings": settings(self.cfg), "complete": complete, **({"summary": summary} if summary else {})},
+            indent=2))
+
+    def _split(self, split: str) -> dict:
+        dataset = open_split(self.cfg.data, split, maps=False)
+        folder = self.out / "features" / split
+        folder.mkdir(parents=True, exist_ok=True)
+        written = skipped = 0
+        for i in tqdm(range(len(dataset)), desc=f"{split} features", unit="clip", leave=False):
+            path = folder / f"{clip_stem(dataset.records[i].video_id)}.npz"
+            if _intact(path):
+                skipped += 1
+                continue
+            self._write(path, dataset[i])
+            written += 1
+        log.info("%s: %d clips written, %d already there", split, written, skipped)
+        return {"clips": len(dataset), "written": written, "skipped": skipped}
+
+    @torch.no_grad()
+    def _write(self, path: Path, clip) -> None:
+        cfg = self.cfg
+        raw = clip.meta["boxes"] if cfg.boxes.source == "synthetic" else user_boxes(cfg.boxes.detections, clip)
+        det = select_boxes(raw, cfg.boxes.max_objects, cfg.boxes.min_score, clip.size)
+        parts = []
+        for first in range(0, clip.num_frames, cfg.batch_frames):
+            chunk = slice(first, first + cfg.batch_frames)
+            fmap = self.model.multilevel_features(to_tensor(clip.frames[chunk], self.device))
+            boxes = torch.as_tensor(det[chunk, :, :4], device=self.device)
+            objects = roi_align(fmap, boxes, clip.size, cfg.cells)
+            objects = objects * torch.as_tensor(det[chunk, :, 4] > 0, device=self.device)[..., None]
+            parts.append(torch.cat([frame_feature(fmap)[:, None], objects], dim=1).cpu())
+        data = torch.cat(parts).numpy().astype(cfg.dtype)
+        self.dim = data.shape[-1]
+        extras = {name: np.int64(-1 if clip.meta.get(name) is None else clip.meta[name])
+                  for name in EVENTS if name in clip.meta}
+        tmp = partial_path(path)
+        with open(tmp, "wb") as handle:
+            np.savez(handle, data=data, det=det, labels=np.array([1 - clip.label, clip.label], np.int64),
+                     ID=np.array(clip.video_id), toa=np.int64(-1 if clip.toa is None else clip.toa),
+                     fps=np.float64(clip.fps), frame_size=np.array(clip.size, np.int64), **extras)
+        tmp.replace(path)
+
+
+def _intact(path: Path) -> bool:
+    """Whether a feature file exists and reads back with its arrays (a damaged one is recomputed)."""
+    if not path.is_file():
+        return False
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            return {"data", "det", "labels", "ID", "toa"} <= set(archive.files) and archive["data"].ndim == 3
+    except (OSError, ValueError, EOFError):
+        log.warning("%s is damaged; computing it again", path)
+        return False
+
+
+def write_features(cfg: FeaturesConfig) -> dict:
+    """Write the features of every configured split; return per-split counts and the feature width."""
+    return FeatureWriter(cfg).run()
