@@ -1,4 +1,9 @@
-"""``drive-synth``: generate a synthetic dataset from a preset (Hydra app, ``configs/synth.yaml``)."""
+"""``drive-synth``: generate a synthetic dataset from a preset (Hydra app, ``configs/synth.yaml``).
+
+``boxes_only=true`` instead adds the ground-truth ``boxes/`` files to a dataset generated before they existed
+(same preset, same ``out``), re-simulating each clip without rendering a frame, e.g.
+``drive-synth synth=bench boxes_only=true workers=2``.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +14,7 @@ import hydra
 from omegaconf import DictConfig
 
 from ..data.synthetic import SynthConfig
-from ..data.synthetic.pipeline import synthesize
+from ..data.synthetic.pipeline import add_boxes, synthesize
 from ._hydra import CONFIGS, register_schema, to_schema, user_errors
 
 
@@ -24,6 +29,9 @@ class SynthRun:
     """Processes drawing clips in parallel (results do not depend on it)."""
     validate: bool = True
     """Run the validator on every written layout and fail on any problem."""
+    boxes_only: bool = False
+    """Only add the missing ground-truth boxes files to the dataset already generated at ``out`` from this same
+    config (a complete one; its ``synth.json`` must match): no frame is rendered or rewritten."""
 
 
 register_schema("synth_schema", SynthRun)
@@ -37,7 +45,8 @@ def to_synth_config(node) -> SynthConfig:
 @hydra.main(version_base="1.3", config_path=CONFIGS, config_name="synth")
 def run(cfg: DictConfig) -> None:
     with user_errors():
-        problems = synthesize(to_synth_config(cfg.synth), cfg.out, workers=cfg.workers, check=cfg.validate)
+        step = add_boxes if cfg.boxes_only else synthesize
+        problems = step(to_synth_config(cfg.synth), cfg.out, workers=cfg.workers, check=cfg.validate)
     if problems:
         sys.exit(1)
 

@@ -12,7 +12,7 @@ from torch.utils.data import Dataset
 
 from .clip import Clip
 from .errors import DatasetError
-from .transforms import Letterbox, LetterboxGeometry, Resize, Transform
+from .transforms import Letterbox, LetterboxGeometry, Resize, Transform, map_boxes
 
 
 @dataclass(frozen=True)
@@ -88,6 +88,11 @@ KINEMATIC_USER_COLUMNS = ("present", "x", "z", "vx", "vz", "ttc", "on_course", "
 KINEMATICS_COLUMNS = ("ego_speed", *(f"user{j}_{name}" for j in range(KINEMATIC_USERS)
                                      for name in KINEMATIC_USER_COLUMNS))
 KINEMATICS_WIDTH = len(KINEMATICS_COLUMNS)
+#: The columns of a boxes file, per frame and road user: the box in pixels, a score (1 visible, 0 not) and a class.
+BOX_COLUMNS = ("x1", "y1", "x2", "y2", "score", "class")
+BOX_WIDTH = len(BOX_COLUMNS)
+#: Class ids of the boxes files' last column (0 only in the all-zero rows of road users not visible).
+BOX_CLASSES = {1: "car", 2: "truck", 3: "pedestrian"}
 
 
 def format_events(events: dict[str, int | None]) -> str:
@@ -221,6 +226,7 @@ class VideoClipDataset(Dataset, ABC):
             fixations, mask = self.read_fixations(record, indices, source_size)
             risk = self.read_risk(record, indices)
             extras = {**self.read_events(record), **self.read_kinematics(record, indices)}
+            boxes = self.read_boxes(record, indices, source_size)
         except DatasetError as err:
             if record.source.split(":")[0] == err.path:
                 raise
@@ -239,6 +245,12 @@ class VideoClipDataset(Dataset, ABC):
                 saliency = self.transform.maps(saliency, self.saliency_size)
             fixations = self.transform.points(fixations, source_size)
             fixations[~mask] = 0.0
+            if boxes is not None:
+                shown = boxes[..., 4] > 0
+                boxes = map_boxes(self.transform, boxes, source_size)
+                boxes[~shown] = 0.0
+        if boxes is not None:
+            extras["boxes"] = boxes
         if saliency is not None and self.saliency_size and saliency.shape[1:] != self.saliency_size:
             saliency = Resize(self.saliency_size).maps(saliency)
         return Clip(
@@ -312,6 +324,18 @@ class VideoClipDataset(Dataset, ABC):
         """Where a synthetic dataset keeps the video's kinematics (one row per video frame)."""
         return None
 
+    def boxes_path(self, record: ClipRecord) -> Path | None:
+        """Where a synthetic dataset keeps the video's ground-truth boxes (one (U, 6) slice per video frame)."""
+        return None
+
+    def read_boxes(self, record: ClipRecord, indices: np.ndarray, size: tuple[int, int]) -> np.ndarray | None:
+        """(T, U, ``BOX_WIDTH``) float32 ground-truth boxes of the sampled frames in pixels of the (H, W) = ``size``
+        source frames, when the dataset has a boxes file (see :func:`load_boxes`); None otherwise."""
+        path = self.boxes_path(record)
+        if path is None or not path.is_file():
+            return None
+        return load_boxes(path, int(indices[-1]) + 1, size)[indices]
+
     def read_events(self, record: ClipRecord) -> dict:
         """``onset``, ``cue``, ``near_miss_onset``, ``near_miss_cue`` as step indices (int or None) and
         ``event_frames`` (source frames, -1 for none) when the dataset has an events file; {} otherwise.
@@ -358,6 +382,45 @@ def load_kinematics(path: Path, frames: int | None = None) -> np.ndarray:
     if not np.isfinite(values).all():
         row = int(np.flatnonzero(~np.isfinite(values).all(axis=1))[0])
         raise DatasetError(path, f"row {row} (frame {row}) holds NaN or inf values")
+    return values
+
+
+def load_boxes(path: Path, frames: int | None = None, size: tuple[int, int] | None = None) -> np.ndarray:
+    """A boxes file: a 3-D float32 ``.npy`` of shape (video frames, road users, ``BOX_WIDTH``), columns
+    ``BOX_COLUMNS``, finite, with at least ``frames`` rows. A row with score > 0 (a visible road user) needs
+    0 <= score <= 1, x1 <= x2, y1 <= y2, a class id of ``BOX_CLASSES`` and, given the frame ``size`` = (H, W),
+    to lie inside [0, W] x [0, H]; a row with score 0 is all zeros. Anything else is a :class:`DatasetError`
+    naming the first bad frame and road user."""
+    try:
+        values = np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError) as err:
+        raise DatasetError(path, f"not a readable .npy array: {err}") from None
+    if values.ndim != 3 or values.shape[2] != BOX_WIDTH or values.dtype != np.float32:
+        raise DatasetError(path, f"expected a (frames, road users, {BOX_WIDTH}) float32 array, got {values.shape} "
+                                 f"{values.dtype}")
+    if frames is not None and len(values) < frames:
+        raise DatasetError(path, f"has {len(values)} rows but frame {frames - 1} needs row {frames}")
+
+    def first(bad: np.ndarray, what: str) -> None:
+        if bad.any():
+            frame, user = (int(i) for i in np.argwhere(bad)[0])
+            raise DatasetError(path, f"frame {frame}, road user {user}: {what} (got {values[frame, user].tolist()})")
+
+    first(~np.isfinite(values).all(axis=2), "NaN or inf values")
+    score = values[..., 4]
+    shown = score > 0
+    first(score < 0, "a negative score")
+    first((score == 0) & (values != 0).any(axis=2), "a row with score 0 (not visible) must be all zeros")
+    first(shown & (score > 1), "a score above 1")
+    first(shown & ((values[..., 0] > values[..., 2]) | (values[..., 1] > values[..., 3])),
+          "a box needs x1 <= x2 and y1 <= y2")
+    first(shown & ~np.isin(values[..., 5], list(BOX_CLASSES)),
+          f"class id must be one of {', '.join(f'{k} ({v})' for k, v in BOX_CLASSES.items())}")
+    if size is not None:
+        height, width = size
+        outside = (values[..., :4] < 0).any(axis=2) | (values[..., [0, 2]] > width).any(axis=2) | \
+            (values[..., [1, 3]] > height).any(axis=2)
+        first(shown & outside, f"box outside the {width}x{height} frame")
     return values
 
 

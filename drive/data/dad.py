@@ -84,6 +84,9 @@ class DadDataset(VideoClipDataset):
     def kinematics_path(self, record):
         return synthetic_paths(record.meta["path"])["kinematics"]
 
+    def boxes_path(self, record):
+        return synthetic_paths(record.meta["path"])["boxes"]
+
     def read_frames(self, record, indices):
         return read_frames(record.meta["path"], indices), self.fps
 
@@ -95,13 +98,14 @@ class DadDataset(VideoClipDataset):
 
 
 def synthetic_paths(video: str | Path) -> dict[str, Path]:
-    """The synthetic extras of the clip ``<root>/videos/<split>/<folder>/<name>.mp4``: its ``risk``, ``events``
-    and ``kinematics`` files under ``<root>/{risk,events,kinematics}/<split>/<folder>/``."""
+    """The synthetic extras of the clip ``<root>/videos/<split>/<folder>/<name>.mp4``: its ``risk``, ``events``,
+    ``kinematics`` and ``boxes`` files under ``<root>/{risk,events,kinematics,boxes}/<split>/<folder>/``."""
     path = Path(video)
     split, folder, root = path.parent.parent.name, path.parent.name, path.parents[3]
     return {"risk": root / "risk" / split / folder / f"{path.stem}.txt",
             "events": root / "events" / split / folder / f"{path.stem}.txt",
-            "kinematics": root / "kinematics" / split / folder / f"{path.stem}.npy"}
+            "kinematics": root / "kinematics" / split / folder / f"{path.stem}.npy",
+            "boxes": root / "boxes" / split / folder / f"{path.stem}.npy"}
 
 
 def write_dad_video(root: str | Path, split: str, name: str, clip: Clip, codec: str | None = None) -> Path:

@@ -5,7 +5,7 @@
     <root>/<cat>/<vid>/images/0001.png      frames, numbered from 0001 (.png or .jpg), 30 fps
     <root>/<cat>/<vid>/maps/0001.png        attention maps, same numbering (optional)
     <root>/<cat>/<vid>/fixations.txt        optional: one "x,y" line per image, "0,0" = none
-    <root>/<cat>/<vid>/risk.txt, events.txt, kinematics.npy    synthetic data only
+    <root>/<cat>/<vid>/risk.txt, events.txt, kinematics.npy, boxes.npy    synthetic data only
     <root>/annotations.csv                  one row per video (see below)
     <root>/{train,val,test}_file.json       optional splits: [[["1", "022"], "001"], ...]
 
@@ -190,6 +190,9 @@ class Dada2000Dataset(VideoClipDataset):
     def kinematics_path(self, record):
         return synthetic_paths(self.root, record.video_id)["kinematics"]
 
+    def boxes_path(self, record):
+        return synthetic_paths(self.root, record.video_id)["boxes"]
+
     def read_frames(self, record, indices):
         return self._stack(self.root / record.video_id / "images", indices, gray=False), record.meta["fps"]
 
@@ -216,9 +219,10 @@ class Dada2000Dataset(VideoClipDataset):
 
 
 def synthetic_paths(root: str | Path, video_id: str) -> dict[str, Path]:
-    """The synthetic extras of one video: its ``risk``, ``events`` and ``kinematics`` files."""
+    """The synthetic extras of one video: its ``risk``, ``events``, ``kinematics`` and ``boxes`` files."""
     folder = Path(root) / video_id
-    return {"risk": folder / "risk.txt", "events": folder / "events.txt", "kinematics": folder / "kinematics.npy"}
+    return {"risk": folder / "risk.txt", "events": folder / "events.txt", "kinematics": folder / "kinematics.npy",
+            "boxes": folder / "boxes.npy"}
 
 
 def write_dada2000_video(root: str | Path, video_id: str, clip: Clip, image_format: str = "png") -> list[str]:

@@ -7,7 +7,7 @@
     <root>/<phase>/salmap_videos/<acc>/<vid>.avi        saliency maps, read as gray
     <root>/<phase>/focus_videos/<acc>/<vid>.avi         focus (attention) maps, read as gray
     <root>/<phase>/coordinate/<acc>/<vid>_coordinate.txt  one "x,y" line per video frame; "0,0" = none
-    <root>/<phase>/{risk,events,kinematics}/<acc>/<vid>_*   synthetic data only (see synthetic_paths)
+    <root>/<phase>/{risk,events,kinematics,boxes}/<acc>/<vid>_*   synthetic data only (see synthetic_paths)
 
 ``start``, ``end`` (inclusive) and ``toa`` are 0-based frame indices of the video; ``toa`` is -1 for
 negatives. Frame k of the video pairs with coordinate line k (the k+1-th line). The reference reads line k-1
@@ -150,6 +150,9 @@ class DadaSmallDataset(VideoClipDataset):
     def kinematics_path(self, record):
         return synthetic_paths(self.phase_root, record.video_id)["kinematics"]
 
+    def boxes_path(self, record):
+        return synthetic_paths(self.phase_root, record.video_id)["boxes"]
+
     def frames_path(self, record):
         return str(self.video_path(record.video_id))
 
@@ -177,11 +180,12 @@ class DadaSmallDataset(VideoClipDataset):
 
 
 def synthetic_paths(phase_root: Path, file_id: str) -> dict[str, Path]:
-    """The synthetic extras of one video of a phase: ``risk``, ``events`` and ``kinematics`` files."""
+    """The synthetic extras of one video of a phase: ``risk``, ``events``, ``kinematics`` and ``boxes`` files."""
     acc, vid = file_id.split("/")
     return {"risk": phase_root / "risk" / acc / f"{vid}_risk.txt",
             "events": phase_root / "events" / acc / f"{vid}_events.txt",
-            "kinematics": phase_root / "kinematics" / acc / f"{vid}_kinematics.npy"}
+            "kinematics": phase_root / "kinematics" / acc / f"{vid}_kinematics.npy",
+            "boxes": phase_root / "boxes" / acc / f"{vid}_boxes.npy"}
 
 
 def write_dada_small_video(root: str | Path, split: str, file_id: str, clip: Clip, codec: str | None = None) -> None:

@@ -23,6 +23,18 @@ def _resize_stack(images: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     return np.stack([cv2.resize(image, (width, height), interpolation=cv2.INTER_LINEAR) for image in images])
 
 
+def map_boxes(transform: Resize | Letterbox, boxes: np.ndarray, source_size: tuple[int, int]) -> np.ndarray:
+    """Boxes (..., C >= 4) whose first columns are x1, y1, x2, y2 in pixels of a source frame of ``source_size`` =
+    (H0, W0) -> the same boxes in pixels of the transform's output frame, each corner mapped as a point (so a box
+    matches the output frame exactly as a fixation does); the other columns are kept. float32."""
+    boxes = np.asarray(boxes, dtype=np.float32)
+    flat = boxes.reshape(-1, boxes.shape[-1])
+    out = flat.copy()
+    out[:, 0:2] = transform.points(flat[:, 0:2], source_size)
+    out[:, 2:4] = transform.points(flat[:, 2:4], source_size)
+    return out.reshape(boxes.shape)
+
+
 @dataclass(frozen=True)
 class Resize:
     """Stretch every frame and map to ``size`` = (H, W) pixels."""

@@ -10,8 +10,9 @@ frame size, within a split and across the splits (a batch stacks clips; training
 network input size), unless a resize or letterbox transform fixes the size. The validator also checks the
 synthetic extras where they exist: ``risk`` files (one value per video frame, each a number of seconds >= 0 or
 ``inf``), ``events`` files (every event named once with an integer frame inside the video or -1; a cue not
-before its onset; a positive's onset before its accident frame, a negative without one) and ``kinematics``
-files (a finite float32 array of one row per video frame).
+before its onset; a positive's onset before its accident frame, a negative without one), ``kinematics``
+files (a finite float32 array of one row per video frame) and ``boxes`` files (one (road users, 6) slice per video
+frame, visible boxes ordered and inside the frame, other rows zero).
 """
 
 from __future__ import annotations
@@ -24,7 +25,15 @@ from pathlib import Path
 import numpy as np
 
 from . import dad, dada2000, dada_small
-from .base import VideoClipDataset, event_consistency, load_kinematics, parse_events, parse_point, read_lines
+from .base import (
+    VideoClipDataset,
+    event_consistency,
+    load_boxes,
+    load_kinematics,
+    parse_events,
+    parse_point,
+    read_lines,
+)
 from .errors import DatasetError
 from .registry import FORMATS, detect_format, open_dataset
 from .transforms import make_transform
@@ -125,10 +134,22 @@ def _kinematics_checks(problems: Problems, path: Path, frames: int) -> None:
         problems.add(path, f"has {len(values)} rows, the video {frames} frames (one row per frame)")
 
 
-def _extras_checks(problems: Problems, paths: dict[str, Path], frames: int, label: int, toa: int | None) -> None:
+def _boxes_checks(problems: Problems, path: Path, frames: int, size: tuple[int, int] | None) -> None:
+    """A synthetic boxes file, when there is one: (frames, road users, 6) float32, finite, ordered corners inside
+    the (H, W) = ``size`` frame and known classes where visible, zero rows where not (:func:`load_boxes`)."""
+    if not path.is_file():
+        return
+    values = problems.attempt(load_boxes, path, None, size)
+    if values is not None and len(values) != frames:
+        problems.add(path, f"has {len(values)} rows, the video {frames} frames (one row per frame)")
+
+
+def _extras_checks(problems: Problems, paths: dict[str, Path], frames: int, label: int, toa: int | None,
+                   size: tuple[int, int] | None = None) -> None:
     _risk_checks(problems, paths["risk"], frames)
     _events_checks(problems, paths["events"], frames, label, toa)
     _kinematics_checks(problems, paths["kinematics"], frames)
+    _boxes_checks(problems, paths["boxes"], frames, size)
 
 
 @dataclass
@@ -226,7 +247,7 @@ def validate_dada_small(root: Path) -> Problems:
                 _map_checks(problems, phase_root / "focus_videos" / f"{file_id}.avi", count, size)
             acc, vid = file_id.split("/")
             _coordinate_checks(problems, phase_root / "coordinate" / acc / f"{vid}_coordinate.txt", count, size)
-            _extras_checks(problems, dada_small.synthetic_paths(phase_root, file_id), count, *truth[file_id])
+            _extras_checks(problems, dada_small.synthetic_paths(phase_root, file_id), count, *truth[file_id], size)
         # A list that could not be read, or whose every row is broken, is reported above already.
         if lines is not None and (clips or not any(text.strip() for text in lines)):
             inventories.append(inventory)
@@ -268,7 +289,8 @@ def validate_dada2000(root: Path) -> Problems:
         fixations = root / video_id / "fixations.txt"
         if fixations.is_file():
             _coordinate_checks(problems, fixations, len(images), None)
-        _extras_checks(problems, dada2000.synthetic_paths(root, video_id), len(images), label, toa)
+        _extras_checks(problems, dada2000.synthetic_paths(root, video_id), len(images), label, toa,
+                       None if first is None else first.shape[:2])
 
     def inventory(name: str, role: str, where: Path, ids: list[str]) -> SplitInventory:
         known = [i for i in ids if i in annotated]
@@ -314,7 +336,8 @@ def validate_dad(root: Path, num_frames: int = dad.NUM_FRAMES) -> Problems:
             if checked[1]:
                 inventory.sizes[str(path)] = checked[1]
             label = int(path.parent.name == "positive")
-            _extras_checks(problems, dad.synthetic_paths(path), checked[0], label, dad.TOA if label else None)
+            _extras_checks(problems, dad.synthetic_paths(path), checked[0], label, dad.TOA if label else None,
+                           checked[1])
         inventories.append(inventory)
     split_checks(problems, root, inventories)
     return problems

@@ -21,6 +21,7 @@ from ..clip import Clip
 from ..dad import FPS as DAD_FPS
 from ..dad import NUM_FRAMES as DAD_FRAMES
 from ..dad import TOA as DAD_TOA
+from ..dad import split_name as dad_split_name
 from ..dad import synthetic_paths as dad_paths
 from ..dad import write_dad_video
 from ..dada2000 import synthetic_paths as dada2000_paths
@@ -31,8 +32,8 @@ from ..video import atomic_write_text
 from .attention import attention
 from .config import SceneConfig, SynthConfig
 from .events import event_frames, kinematics
-from .render import render, visible_mask, visible_pixels
-from .scene import HAZARD_KINDS, in_contact, simulate, user_time_to_collision
+from .render import ground_truth_boxes, render, scene_geometry, visible_mask, visible_pixels
+from .scene import HAZARD_KINDS, Scene, in_contact, simulate, user_time_to_collision
 
 LAYOUTS = ("dada_small", "dad", "dada2000")
 CATEGORY = {kind: str(i) for i, kind in enumerate(HAZARD_KINDS, 1)}  # accident category folder per hazard
@@ -46,7 +47,8 @@ def generate_clip(cfg: SceneConfig, rng: np.random.Generator, num_frames: int, f
     The clip carries the ground-truth risk (time to collision, seconds) in ``risk`` and, in ``meta``, the
     focus maps, the hazard and near-miss kinds, the event frames ``onset``, ``cue``, ``near_miss_onset`` and
     ``near_miss_cue`` (None for none; see :mod:`.events`), the (T, F) ``kinematics``, the (T, U)
-    ``visible_pixels`` of every road user, and whether the ego is in contact with a road user per frame.
+    ``visible_pixels`` of every road user, the (T, U, 6) ground-truth ``boxes`` (:func:`.render.ground_truth_boxes`)
+    and whether the ego is in contact with a road user per frame.
     """
     scene = simulate(rng, cfg, num_frames, fps, label, toa)
     size = tuple(cfg.size)
@@ -57,8 +59,7 @@ def generate_clip(cfg: SceneConfig, rng: np.random.Generator, num_frames: int, f
     # What follows draws no random numbers, so it leaves the frames, fixations and maps above unchanged.
     ttc = user_time_to_collision(scene) if scene.users else np.full((num_frames, 0), np.inf)
     risk = ttc.min(axis=1) if scene.users else np.full(num_frames, np.inf)  # = scene.time_to_collision
-    pixels = visible_pixels(scene, boxes, drawn, size)
-    visible = visible_mask(pixels)
+    pixels, visible, truth = _visibility(scene, boxes, drawn, size)
     return Clip(
         video_id=video_id, frames=frames, fps=float(fps), label=label, toa=toa,
         fixations=fixations, fixation_mask=mask, saliency=saliency,
@@ -67,8 +68,31 @@ def generate_clip(cfg: SceneConfig, rng: np.random.Generator, num_frames: int, f
         meta={"focus": focus, "hazard_kind": scene.style["hazard_kind"],
               "near_miss_kind": scene.style["near_miss_kind"], "contact": in_contact(scene),
               **event_frames(scene, visible), "kinematics": kinematics(scene, ttc, visible),
-              "visible_pixels": pixels},
+              "visible_pixels": pixels, "boxes": truth},
     )
+
+
+def _visibility(scene: Scene, boxes: np.ndarray, drawn: np.ndarray, size: tuple[int, int]):
+    """(T, U) visible pixels, (T, U) visibility and (T, U, 6) ground-truth boxes from the renderer's boxes."""
+    pixels = visible_pixels(scene, boxes, drawn, size)
+    visible = visible_mask(pixels)
+    return pixels, visible, ground_truth_boxes(scene, boxes, visible, size)
+
+
+def clip_boxes(cfg: SceneConfig, rng: np.random.Generator, num_frames: int, fps: float, label: int,
+               toa: int | None = None) -> tuple[Scene, np.ndarray]:
+    """The scene and (T, U, 6) ground-truth boxes that :func:`generate_clip` gives for the same arguments (and
+    the same ``rng`` state), without rendering a frame: the boxes depend only on the scene and the camera track,
+    drawn first (:func:`.render.scene_geometry`)."""
+    scene = simulate(rng, cfg, num_frames, fps, label, toa)
+    return scene, scene_boxes(scene, tuple(cfg.size), rng)
+
+
+def scene_boxes(scene: Scene, size: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
+    """(T, U, 6) ground-truth boxes of a simulated ``scene`` at frame ``size`` = (H, W), drawing the camera
+    track from ``rng`` as :func:`.render.render` does."""
+    geometry = scene_geometry(scene, size, rng)
+    return _visibility(scene, geometry.boxes, geometry.drawn, size)[2]
 
 
 def _events_text(clip: Clip) -> str:
@@ -76,13 +100,19 @@ def _events_text(clip: Clip) -> str:
 
 
 def _write_extras(paths: dict[str, Path], clip: Clip) -> None:
-    """A video's synthetic extras: risk (text), events (text) and kinematics (.npy), each written atomically."""
+    """A video's synthetic extras: risk (text), events (text), kinematics and boxes (.npy), each written
+    atomically."""
     atomic_write_text(paths["risk"], _risk_text(clip.risk))
     atomic_write_text(paths["events"], _events_text(clip))
-    path = paths["kinematics"]
+    save_npy(paths["kinematics"], clip.meta["kinematics"].astype(np.float32))
+    save_npy(paths["boxes"], clip.meta["boxes"].astype(np.float32))
+
+
+def save_npy(path: Path, array: np.ndarray) -> None:
+    """Write ``array`` as a ``.npy`` file (no pickle); the file appears only when complete."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = partial_path(path)
-    np.save(tmp, clip.meta["kinematics"].astype(np.float32), allow_pickle=False)
+    np.save(tmp, array, allow_pickle=False)
     tmp.replace(path)
 
 
@@ -95,16 +125,27 @@ def _toa_for(rng: np.random.Generator, cfg: SceneConfig, num_frames: int) -> int
     return int(np.clip(round(rng.uniform(low, high) * num_frames), 1, num_frames - 1))
 
 
-def dada_video(cfg: SynthConfig, split: str, label: int, index: int) -> tuple[str, Clip, list]:
-    """Video ``index`` of the DADA-style layouts: (split, full-length clip with its ``acc/vid`` id, list rows)."""
+def _dada_stream(cfg: SynthConfig, split: str, label: int, index: int) -> tuple[np.random.Generator, int, int | None]:
+    """The random stream, frame count and accident frame of video ``index`` of the DADA-style layouts."""
     out = cfg.dada_small
     rng = derive_rng(cfg.seed, "dada_small", split, label, index)
     frames = out.clip_frames + out.aug_crops * out.aug_shift
     toa = _toa_for(rng, cfg.scene, out.clip_frames) if label else None
+    return rng, frames, toa
+
+
+def _dada_id(hazard_kind: str | None, label: int, index: int) -> str:
+    """``acc/vid`` of a DADA-style video: the hazard's category folder (0 for negatives), the 1-based index."""
+    category = CATEGORY[hazard_kind] if label else NEGATIVE_CATEGORY
+    return f"{category}/{index + 1:0{max(3, len(str(index)))}d}"
+
+
+def dada_video(cfg: SynthConfig, split: str, label: int, index: int) -> tuple[str, Clip, list]:
+    """Video ``index`` of the DADA-style layouts: (split, full-length clip with its ``acc/vid`` id, list rows)."""
+    out = cfg.dada_small
+    rng, frames, toa = _dada_stream(cfg, split, label, index)
     clip = generate_clip(cfg.scene, rng, frames, out.fps, label, toa)
-    category = CATEGORY[clip.meta["hazard_kind"]] if label else NEGATIVE_CATEGORY
-    width = max(3, len(str(index)))
-    clip.video_id = f"{category}/{index + 1:0{width}d}"
+    clip.video_id = _dada_id(clip.meta["hazard_kind"], label, index)
     rows = []
     for crop in range(out.aug_crops + 1):
         start = crop * out.aug_shift
@@ -118,7 +159,16 @@ def dad_clip(cfg: SynthConfig, split: str, label: int, index: int) -> tuple[str,
     """Clip ``index`` of the DAD layout: (split, file stem, 100-frame clip at 20 fps)."""
     rng = derive_rng(cfg.seed, "dad", split, label, index)
     clip = generate_clip(cfg.scene, rng, DAD_FRAMES, DAD_FPS, label, DAD_TOA if label else None)
-    return split, f"{index + 1:06d}", clip
+    return split, _dad_name(index), clip
+
+
+def _dad_name(index: int) -> str:
+    return f"{index + 1:06d}"
+
+
+def _dad_video_path(out: Path, split: str, label: int, index: int) -> Path:
+    return out / "dad" / "videos" / dad_split_name(split) / ("positive" if label else "negative") / \
+        f"{_dad_name(index)}.mp4"
 
 
 def _write_dada(cfg: SynthConfig, out: Path, split: str, label: int, index: int) -> dict:
@@ -165,6 +215,10 @@ class OutputRefused(ValueError):
     """The generator was pointed at a folder it may not write into (it would mix with, or overwrite, other files)."""
 
 
+HOW = ("choose an absent or empty folder (drive-synth out=DIR), or delete this one first if it holds only generated "
+       "data")
+
+
 def check_output(cfg: SynthConfig, out: str | Path) -> None:
     """Refuse to generate into ``out`` unless it is absent, empty, or a dataset this generator wrote (complete or
     interrupted) from the same config: anything else could be a user's data, which generation would overwrite."""
@@ -176,29 +230,39 @@ def check_output(cfg: SynthConfig, out: str | Path) -> None:
                             "or absent folder")
     if not any(out.iterdir()):
         return
-    how = ("choose an absent or empty folder (drive-synth out=DIR), or delete this one first if it holds only "
-           "generated data")
+    _check_same_config(cfg, out, f"To generate on purpose, {HOW}")
+
+
+def _check_same_config(cfg: SynthConfig, out: Path, how: str) -> dict:
+    """The manifest of the generated dataset at ``out``, refused unless it was written from ``cfg``'s config."""
     manifest = out / MANIFEST
     if not manifest.is_file():
         raise OutputRefused(f"{out}: not empty and holds no {MANIFEST}, so it is not a dataset this generator "
-                            f"wrote; refusing to write into it. To generate on purpose, {how}")
+                            f"wrote; refusing to write into it. {how}")
     try:
-        saved = json.loads(manifest.read_text())["config"]
+        written = json.loads(manifest.read_text())
+        saved = written["config"]
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise OutputRefused(f"{manifest}: unreadable ({err}); refusing to write into {out}. {how}") from err
-    differs = _differences(saved, _plain(cfg))
+    differs = _differences(saved, _plain(cfg), _plain(SynthConfig()))
     if differs:
         raise OutputRefused(f"{out}: holds the synthetic dataset {saved.get('name')!r} (seed {saved.get('seed')}) "
                             f"written with another config ({', '.join(differs[:4])}"
-                            f"{', ...' if len(differs) > 4 else ''}); refusing to mix the two. To generate on "
-                            f"purpose, {how}")
+                            f"{', ...' if len(differs) > 4 else ''}); refusing to mix the two. {how}")
+    return written
 
 
-def _differences(saved, wanted, prefix: str = "") -> list[str]:
-    """Dotted keys whose values differ between two plain config trees, as ``key: saved -> wanted``."""
+def _differences(saved, wanted, defaults=None, prefix: str = "") -> list[str]:
+    """Dotted keys whose values differ between two plain config trees, as ``key: saved -> wanted``.
+
+    A key the saved tree lacks counts as equal when the wanted value is the schema's default (``defaults``):
+    a knob added to the generator after the dataset was written, left at the value that writes what it wrote.
+    """
     if isinstance(saved, dict) and isinstance(wanted, dict):
+        defaults = defaults if isinstance(defaults, dict) else {}
         return [d for key in sorted(set(saved) | set(wanted), key=str)
-                for d in _differences(saved.get(key), wanted.get(key), f"{prefix}{key}.")]
+                if not (key not in saved and key in defaults and wanted.get(key) == defaults[key])
+                for d in _differences(saved.get(key), wanted.get(key), defaults.get(key), f"{prefix}{key}.")]
     return [] if saved == wanted else [f"{prefix[:-1]}: {saved!r} -> {wanted!r}"]
 
 
@@ -250,6 +314,58 @@ def generate_dataset(cfg: SynthConfig, out: str | Path, workers: int = 1) -> dic
     atomic_write_text(out / MANIFEST, json.dumps({"config": _plain(cfg), "complete": True, "summary": summary},
                                                  indent=2))
     return summary
+
+
+def write_boxes(cfg: SynthConfig, out: str | Path, workers: int = 1) -> dict[str, int]:
+    """Add the ground-truth boxes files to a dataset generated before they existed, without rendering a frame.
+
+    Each video of ``cfg.formats`` is re-simulated from its own random stream (:func:`clip_boxes`) and only its
+    missing ``boxes/`` file is written; the result is byte-identical to what a full generation writes. ``out``
+    must hold a complete dataset generated from the same config (its ``synth.json``), else
+    :class:`OutputRefused`. Returns, per layout, how many files were written (the others were there already).
+    """
+    out = Path(out)
+    how = (f"boxes_only adds boxes to a complete dataset generated from the same config; check out= and synth=, or "
+           f"generate it (drive-synth synth={cfg.name} out={out})")
+    if not out.is_dir():
+        raise OutputRefused(f"{out}: no such folder. {how}")
+    if not _check_same_config(cfg, out, how).get("complete"):
+        raise OutputRefused(f"{out}: its generation did not finish ({MANIFEST} is marked incomplete); finish it first "
+                            f"(drive-synth synth={cfg.name} out={out}), which writes the boxes too")
+    written = {layout: 0 for layout in cfg.formats}
+    if any(f in cfg.formats for f in ("dada_small", "dada2000")):
+        for counts in _map(_backfill_dada, _jobs(cfg, out, cfg.dada_small.splits), workers):
+            for layout, count in counts.items():
+                written[layout] += count
+    if "dad" in cfg.formats:
+        written["dad"] = sum(_map(_backfill_dad, _jobs(cfg, out, cfg.dad.splits), workers))
+    return written
+
+
+def _backfill_dada(cfg: SynthConfig, out: Path, split: str, label: int, index: int) -> dict[str, int]:
+    rng, frames, toa = _dada_stream(cfg, split, label, index)
+    scene = simulate(rng, cfg.scene, frames, cfg.dada_small.fps, label, toa)
+    video_id = _dada_id(scene.style["hazard_kind"], label, index)
+    paths = {}
+    if "dada_small" in cfg.formats:
+        paths["dada_small"] = dada_small_paths(out / "dada_small" / split, video_id)["boxes"]
+    if "dada2000" in cfg.formats:
+        paths["dada2000"] = dada2000_paths(out / "dada2000", video_id)["boxes"]
+    missing = {layout: path for layout, path in paths.items() if not path.is_file()}
+    if missing:
+        truth = scene_boxes(scene, tuple(cfg.scene.size), rng)
+        for path in missing.values():
+            save_npy(path, truth)
+    return {layout: int(layout in missing) for layout in paths}
+
+
+def _backfill_dad(cfg: SynthConfig, out: Path, split: str, label: int, index: int) -> int:
+    path = dad_paths(_dad_video_path(out, split, label, index))["boxes"]
+    if path.is_file():
+        return 0
+    rng = derive_rng(cfg.seed, "dad", split, label, index)
+    save_npy(path, clip_boxes(cfg.scene, rng, DAD_FRAMES, DAD_FPS, label, DAD_TOA if label else None)[1])
+    return 1
 
 
 def _split_summary(by_split: dict[str, list[dict]]) -> dict:

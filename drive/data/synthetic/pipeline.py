@@ -1,4 +1,5 @@
-"""Generate a dataset, validate every layout written, print what was made."""
+"""Generate a dataset (or add the boxes files to one generated before they existed), validate every layout
+written, print what was made."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from omegaconf import OmegaConf
 
 from ..validate import validate
 from .config import SynthConfig
-from .generator import OutputRefused, check_output, generate_dataset, manifest_complete
+from .generator import OutputRefused, check_output, generate_dataset, manifest_complete, write_boxes
 
 CONFIG_DIR = Path(__file__).resolve().parents[3] / "configs"
 
@@ -39,6 +40,23 @@ def synthesize(cfg: SynthConfig, out: str | Path, workers: int = 1, check: bool 
             rows = "" if counts["list_rows"] is None else f", {counts['list_rows']} list rows"
             echo(f"  {layout:<11} {split:<11} {counts['positives']:>4} positive, {counts['negatives']:>4} "
                  f"negative, {counts['frames']:>6} frames{rows}")
+        if check:
+            found = validate(Path(out) / layout, layout)
+            problems += found
+            echo(f"  {layout:<11} check:      " + ("clean" if not found else f"{len(found)} problem(s)"))
+            for line in found:
+                echo(f"    {line}")
+    return problems
+
+
+def add_boxes(cfg: SynthConfig, out: str | Path, workers: int = 1, check: bool = True, echo=print) -> list[str]:
+    """Write the missing ground-truth boxes files of the dataset ``cfg`` generated into ``out`` (frames are not
+    rendered again; see :func:`~.generator.write_boxes`) and (with ``check``) validate each layout; return every
+    problem found."""
+    written = write_boxes(cfg, out, workers=workers)
+    problems: list[str] = []
+    for layout, count in written.items():
+        echo(f"  {layout:<11} boxes: wrote {count} missing file(s) in {Path(out) / layout}")
         if check:
             found = validate(Path(out) / layout, layout)
             problems += found

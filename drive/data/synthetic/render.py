@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from ..base import BOX_CLASSES, BOX_WIDTH
 from .scene import RoadUser, Scene
 
 CAMERA_HEIGHT = 1.3
@@ -170,13 +171,31 @@ def crash_overlay(img: np.ndarray, since: float, rng: np.random.Generator, crack
     return img * (1 - flash) + 255 * flash
 
 
-def render(scene: Scene, size: tuple[int, int], noise: float, rng: np.random.Generator):
-    """Frames (T, H, W, 3) uint8 RGB, the road users' pixel boxes (T, U, 4) and their visibility (T, U)."""
+@dataclass
+class SceneGeometry:
+    """Where the camera points and where every road user lands in each frame of a clip (no pixels drawn).
+
+    Attributes:
+        cameras: one :class:`Camera` per frame (its horizon bobs; after a collision it shakes).
+        boxes: (T, U, 4) float32 pixel boxes (u0, v0, u1, v1) of the road users in scene order, unclipped.
+        drawn: (T, U) bool, True where the renderer draws the user (between ``NEAR`` and ``FAR`` and
+            overlapping the frame).
+    """
+
+    cameras: list[Camera]
+    boxes: np.ndarray
+    drawn: np.ndarray
+
+
+def scene_geometry(scene: Scene, size: tuple[int, int], rng: np.random.Generator) -> SceneGeometry:
+    """The camera track and the road users' boxes of a clip of frame ``size`` = (H, W) pixels.
+
+    The post-collision shake of a positive is this clip's first draw from ``rng`` after the simulation (and the
+    only one made here), so a simulation followed by this call reproduces a generated clip's boxes without
+    rendering a frame. :func:`render` calls it.
+    """
     h, w = size
     n = scene.num_frames
-    frames = np.empty((n, h, w, 3), np.uint8)
-    boxes = np.zeros((n, len(scene.users), 4), np.float32)
-    visible = np.zeros((n, len(scene.users)), bool)
     t = np.arange(n) / scene.fps
     bob = 0.004 * h * np.sin(2 * np.pi * (1.3 * t + scene.style["bob"]))
     shake = np.zeros((n, 2))
@@ -184,26 +203,38 @@ def render(scene: Scene, size: tuple[int, int], noise: float, rng: np.random.Gen
         after = t > t[scene.toa]
         decay = np.exp(-(t - t[scene.toa]) / 0.6)[:, None]
         shake = np.where(after[:, None], rng.normal(0, 0.03, (n, 2)) * decay * [w, h], 0.0)
-    cracks: list = []
-    for k in range(n):
-        cam = Camera(h, w, HORIZON * h + bob[k] + shake[k, 1], shake[k, 0])
-        img = np.zeros((h, w, 3), np.float32)
-        draw_background(img, cam, scene, k)
-        order = sorted(range(len(scene.users)), key=lambda i: -scene.users[i].z[k])
-        for i in order:
-            user = scene.users[i]
+    cameras = [Camera(h, w, HORIZON * h + bob[k] + shake[k, 1], shake[k, 0]) for k in range(n)]
+    boxes = np.zeros((n, len(scene.users), 4), np.float32)
+    drawn = np.zeros((n, len(scene.users)), bool)
+    for k, cam in enumerate(cameras):
+        for i, user in enumerate(scene.users):
             boxes[k, i] = user_box(cam, user, k)
             u0, v0, u1, v1 = boxes[k, i]
-            visible[k, i] = NEAR < user.z[k] < FAR and u1 > 0 and u0 < w and v1 > 0 and v0 < h
-            if visible[k, i]:
-                draw_user(img, cam, user, k, scene.style["light"])
+            drawn[k, i] = NEAR < user.z[k] < FAR and u1 > 0 and u0 < w and v1 > 0 and v0 < h
+    return SceneGeometry(cameras, boxes, drawn)
+
+
+def render(scene: Scene, size: tuple[int, int], noise: float, rng: np.random.Generator):
+    """Frames (T, H, W, 3) uint8 RGB, the road users' pixel boxes (T, U, 4) and their visibility (T, U)."""
+    geometry = scene_geometry(scene, size, rng)
+    h, w = size
+    n = scene.num_frames
+    frames = np.empty((n, h, w, 3), np.uint8)
+    t = np.arange(n) / scene.fps
+    cracks: list = []
+    for k, cam in enumerate(geometry.cameras):
+        img = np.zeros((h, w, 3), np.float32)
+        draw_background(img, cam, scene, k)
+        for i in sorted(range(len(scene.users)), key=lambda i: -scene.users[i].z[k]):  # far to near
+            if geometry.drawn[k, i]:
+                draw_user(img, cam, scene.users[i], k, scene.style["light"])
         img *= scene.style["light"]
         if scene.toa is not None and k >= scene.toa:
             img = crash_overlay(img, t[k] - t[scene.toa], rng, cracks)
         if noise > 0:
             img += noise * rng.standard_normal(img.shape, dtype=np.float32)
         frames[k] = np.clip(img, 0, 255).astype(np.uint8)
-    return frames, boxes, visible
+    return frames, geometry.boxes, geometry.drawn
 
 
 def _pixel_span(a: float, b: float, limit: int) -> tuple[int, int]:
@@ -239,3 +270,22 @@ def visible_pixels(scene: Scene, boxes: np.ndarray, drawn: np.ndarray, size: tup
 def visible_mask(pixels: np.ndarray) -> np.ndarray:
     """(T, U) bool: a road user is visible in a frame when it shows at least ``MIN_VISIBLE_PIXELS`` pixels."""
     return pixels >= MIN_VISIBLE_PIXELS
+
+
+def ground_truth_boxes(scene: Scene, boxes: np.ndarray, visible: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """(T, U, ``BOX_WIDTH``) float32 ground-truth detections of the road users in scene order, one row per frame:
+    x1, y1, x2, y2 in pixels of the (H, W) = ``size`` frame (the renderer's box clipped to [0, W] x [0, H]), a
+    score of 1 and the class id (``BOX_CLASSES``: 1 car, 2 truck, 3 pedestrian) where the user is ``visible``
+    ((T, U) bool of :func:`visible_mask`); all six columns 0 where it is not. Uses no random numbers."""
+    h, w = size
+    n, count = visible.shape
+    out = np.zeros((n, count, BOX_WIDTH), np.float32)
+    ids = {name: number for number, name in BOX_CLASSES.items()}
+    out[..., 0] = np.clip(boxes[..., 0], 0, w)
+    out[..., 1] = np.clip(boxes[..., 1], 0, h)
+    out[..., 2] = np.clip(boxes[..., 2], 0, w)
+    out[..., 3] = np.clip(boxes[..., 3], 0, h)
+    out[..., 4] = 1.0
+    out[..., 5] = np.array([ids[user.kind] for user in scene.users], np.float32)
+    out[~visible] = 0.0
+    return out
