@@ -29,6 +29,7 @@ import hashlib
 import json
 import logging
 import re
+import zipfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from types import SimpleNamespace
@@ -298,7 +299,7 @@ def _intact(path: Path) -> bool:
     try:
         with np.load(path, allow_pickle=False) as archive:
             return {"data", "det", "labels", "ID", "toa"} <= set(archive.files) and archive["data"].ndim == 3
-    except (OSError, ValueError, EOFError):
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile):
         log.warning("%s is damaged; computing it again", path)
         return False
 
