@@ -1,0 +1,128 @@
+#!/usr/bin/env python
+"""The comparison table: DRIVE and the feature anticipators on the same test videos, under three protocols.
+
+    python scripts/comparison_table.py --sweep multirun/baseline/<stamp> \
+        "DRIVE (sac_rae)=outputs/bench/diag/drive_u1b256" [--resamples 1000] [--out table.md]
+
+Each row is NAME=RUN[,RUN...] (run folders holding test_scores.npz, one per seed) or, with ``--sweep``, every
+configuration of a ``drive-train-baseline -m`` sweep (its runs grouped by overrides without the seed). Every row
+must be scored on the same test videos. Per protocol the table gives the mean over seeds of each metric on the
+whole test set and a 95% percentile interval of a bootstrap over seeds x test videos (each resample draws the
+seeds with replacement and one stratified draw of the videos that every seed shares):
+
+* ``corrected`` (this package's definition): video AUC, the lead time at a 10% false-alarm rate, mTTA;
+* ``ustring2020`` (UString's and DSTA's code, as published on DAD, CCD and A3D): AP, mTTA, TTA@R80;
+* ``drive2021`` (DRIVE's ``main_sac.py`` test, as published on DADA-2000): AP, video AUC, mTTA@0.5.
+
+``corrected`` and ``drive2021`` use the fast rank-based bootstrap of drive.evaluation.sweeps; ``ustring2020``
+re-evaluates each resample with drive.evaluation.protocols.evaluate (``--ustring-resamples``, fewer by default).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from drive.data.video import atomic_write_text
+from drive.evaluation.protocols import evaluate
+from drive.evaluation.report import load_dump
+from drive.evaluation.sweeps import RunTables, hierarchical_bootstrap, runs_by_configuration
+
+COLUMNS = {
+    "corrected": (("auc_video", "video AUC", "{:.3f}"), ("tta_fpr10", "TTA@FPR10 s", "{:.2f}"),
+                  ("mtta", "mTTA s", "{:.2f}")),
+    "ustring2020": (("ap", "AP", "{:.3f}"), ("mtta", "mTTA s", "{:.2f}"), ("tta_r80", "TTA@R80 s", "{:.2f}")),
+    "drive2021": (("ap", "AP", "{:.3f}"), ("auc_video", "video AUC", "{:.3f}"), ("mtta", "mTTA@0.5 s", "{:.2f}")),
+}
+
+
+def parse_rows(specs: list[str], sweep: Path | None) -> dict[str, list[Path]]:
+    rows: dict[str, list[Path]] = {}
+    if sweep is not None:
+        groups = runs_by_configuration(sweep)
+        if not groups:
+            raise SystemExit(f"error: {sweep}: no run folder with results.json below it")
+        rows.update(groups)
+    for spec in specs:
+        name, sep, paths = spec.partition("=")
+        if not sep or not name or not paths:
+            raise SystemExit(f"error: expected NAME=RUN[,RUN...], got {spec!r}")
+        if name in rows:
+            raise SystemExit(f"error: the row {name!r} is given twice")
+        rows[name] = [Path(p) for p in paths.split(",")]
+    for name, runs in rows.items():
+        for run in runs:
+            if not (run / "test_scores.npz").is_file():
+                raise SystemExit(f"error: row {name!r}: {run / 'test_scores.npz'} is missing")
+    return rows
+
+
+def ustring_bootstrap(dumps: list[dict], resamples: int, seed: int) -> dict[str, dict[str, float]]:
+    """Mean over seeds and a percentile interval over seeds x shared stratified video draws, ustring2020."""
+    def metrics(dump: dict, picks: np.ndarray) -> dict[str, float]:
+        return evaluate([dump["scores"][i] for i in picks], dump["labels"][picks], dump["toas"][picks],
+                        dump["fps"][picks], protocol="ustring2020")
+
+    everything = np.arange(len(dumps[0]["labels"]))
+    full = [metrics(d, everything) for d in dumps]
+    rng = np.random.default_rng(seed)
+    labels = dumps[0]["labels"]
+    classes = [np.flatnonzero(labels == c) for c in (0, 1)]
+    sampled = {key: [] for key, _, _ in COLUMNS["ustring2020"]}
+    for _ in range(resamples):
+        chosen = rng.integers(0, len(dumps), len(dumps))
+        picks = np.concatenate([rng.choice(c, len(c)) for c in classes])
+        values = [metrics(dumps[s], picks) for s in chosen]
+        for key in sampled:
+            sampled[key].append(np.mean([v[key] for v in values]))
+    return {key: {"point": float(np.mean([f[key] for f in full])), "ci_low": float(np.percentile(v, 2.5)),
+                  "ci_high": float(np.percentile(v, 97.5)), "n_seeds": len(dumps)} for key, v in sampled.items()}
+
+
+def table(rows: dict[str, list[Path]], resamples: int, ustring_resamples: int, seed: int) -> str:
+    dumps = {name: [load_dump(run / "test_scores.npz") for run in runs] for name, runs in rows.items()}
+    first = next(iter(dumps.values()))[0]
+    for name, loaded in dumps.items():
+        for dump in loaded:
+            if list(dump["video_ids"]) != list(first["video_ids"]):
+                raise SystemExit(f"error: row {name!r} was scored on other test videos than the first row")
+    stats = {}
+    for name, loaded in dumps.items():
+        stats[name] = {protocol: hierarchical_bootstrap([RunTables(d, protocol) for d in loaded], resamples, seed)
+                       for protocol in ("corrected", "drive2021")}
+        stats[name]["ustring2020"] = ustring_bootstrap(loaded, ustring_resamples, seed)
+    header = ["row", "seeds"] + [f"{label} ({protocol})" for protocol, cols in COLUMNS.items() for _, label, _ in cols]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for name, by_protocol in stats.items():
+        cells = [name, str(len(dumps[name]))]
+        for protocol, cols in COLUMNS.items():
+            for key, _, fmt in cols:
+                s = by_protocol[protocol][key]
+                cells.append(f"{fmt.format(s['point'])} [{fmt.format(s['ci_low'])}, {fmt.format(s['ci_high'])}]")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("rows", nargs="*", help="NAME=RUN[,RUN...]: run folders, one per seed")
+    parser.add_argument("--sweep", type=Path, default=None, help="add every configuration of this sweep as a row")
+    parser.add_argument("--resamples", type=int, default=1000)
+    parser.add_argument("--ustring-resamples", type=int, default=200)
+    parser.add_argument("--bootstrap-seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=None, help="also write the markdown here")
+    args = parser.parse_args(argv)
+    rows = parse_rows(args.rows, args.sweep)
+    if not rows:
+        parser.error("give rows (NAME=RUN[,RUN...]) or --sweep")
+    text = table(rows, args.resamples, args.ustring_resamples, args.bootstrap_seed)
+    print(text, end="")
+    if args.out is not None:
+        atomic_write_text(args.out, text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

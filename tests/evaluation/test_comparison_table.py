@@ -1,0 +1,55 @@
+"""scripts/comparison_table.py: rows of several seeds under three protocols, on one set of test videos."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drive.evaluation.protocols import evaluate
+from drive.training.episodes import save_scores
+
+from .test_results_table import noisy_played
+from .test_results_table import script as load_script
+
+
+def runs(tmp_path, name, shifts):
+    paths = []
+    for seed, shift in enumerate(shifts):
+        path = tmp_path / f"{name}_{seed}"
+        path.mkdir()
+        save_scores(path / "test_scores.npz", noisy_played(40, seed=3 + seed, shift=shift))
+        paths.append(path)
+    return paths
+
+
+def test_the_table_has_every_protocol_and_the_seed_means(tmp_path):
+    mod = load_script("comparison_table")
+    weak, strong = runs(tmp_path, "weak", [0.0, 0.1]), runs(tmp_path, "strong", [0.6])
+    out = tmp_path / "table.md"
+    specs = [f"weak={','.join(map(str, weak))}", f"strong={strong[0]}"]
+    assert mod.main(specs + ["--resamples", "50", "--ustring-resamples", "5", "--out", str(out)]) == 0
+    lines = out.read_text().splitlines()
+    assert "(corrected)" in lines[0] and "(ustring2020)" in lines[0] and "(drive2021)" in lines[0]
+    cells = {line.split(" | ")[0].strip("| "): line.split(" | ") for line in lines[2:]}
+    assert cells["weak"][1] == "2" and cells["strong"][1] == "1"
+    played = [noisy_played(40, seed=3 + s, shift=shift) for s, shift in enumerate([0.0, 0.1])]
+    mean_ap = np.mean([evaluate(p["scores"], p["labels"], p["toas"], p["fps"], protocol="ustring2020")["ap"]
+                       for p in played])
+    ap_cell = cells["weak"][5]  # AP (ustring2020): the seeds' mean on the whole test set, then its interval
+    assert float(ap_cell.split(" [")[0]) == pytest.approx(mean_ap, abs=5e-4)
+    low, high = map(float, ap_cell.split(" [")[1].rstrip("]").split(", "))
+    assert low <= high and 0.0 <= low and high <= 1.0
+
+
+def test_rows_on_other_videos_are_refused(tmp_path):
+    mod = load_script("comparison_table")
+    one = runs(tmp_path, "one", [0.0])
+    other = tmp_path / "other"
+    other.mkdir()
+    played = noisy_played(40, seed=3, shift=0.0)
+    played["video_ids"] = [f"x{i}" for i in range(len(played["video_ids"]))]
+    save_scores(other / "test_scores.npz", played)
+    with pytest.raises(SystemExit, match="other test videos"):
+        mod.main([f"a={one[0]}", f"b={other}", "--resamples", "10", "--ustring-resamples", "2"])
+    with pytest.raises(SystemExit, match="test_scores.npz is missing"):
+        mod.main([f"a={tmp_path / 'nowhere'}"])
