@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from ..agent.tabular import TabularConfig
 
 SB3_CLASSES = {"ppo": "PPO", "td3": "TD3", "sac_sb3": "SAC", "dqn": "DQN"}
-"""``algo.name`` -> the Stable-Baselines3 class (:mod:`drive.training.baselines`)."""
+"""``algo.name`` -> the Stable-Baselines3 class (:mod:`drive.training.sb3`)."""
 ALGOS = ("sac_drive", "q_learning", "sarsa", *SB3_CLASSES)
 
 
@@ -45,6 +45,6 @@ class AlgoConfig:
     """sac_drive: DRIVE's agent (the ``agent`` group: sac_rae and its ablations, reinforce). q_learning, sarsa:
     tabular learners on a k-means codebook of the state and a grid of discrete actions (``algo.tabular``;
     :mod:`drive.training.tabular`). ppo, td3, sac_sb3, dqn: Stable-Baselines3's (``algo.sb3``;
-    :mod:`drive.training.baselines`)."""
+    :mod:`drive.training.sb3`)."""
     tabular: TabularConfig = field(default_factory=TabularConfig)
     sb3: SB3Config = field(default_factory=SB3Config)

@@ -188,7 +188,7 @@ def check_train(cfg, prepare=None) -> None:
     if cfg.agent.variant == "reinforce" and cfg.algo.name == "sac_drive" and not problems:
         problems += _reinforce_problems(cfg)
     if cfg.algo.name in SB3_CLASSES:
-        from .baselines import sb3_problems
+        from .sb3 import sb3_problems
 
         problems += sb3_problems(cfg.algo.name)
         if cfg.algo.name == "dqn" and (len(cfg.algo.sb3.grid) != 2 or min(cfg.algo.sb3.grid) < 1

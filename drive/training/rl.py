@@ -295,7 +295,7 @@ def workspace_class(algo: str) -> type[EnvWorkspace]:
 
         return TabularWorkspace
     if algo in SB3_CLASSES:
-        from .baselines import SB3Workspace
+        from .sb3 import SB3Workspace
 
         return SB3Workspace
     from .preflight import PreflightError
