@@ -91,16 +91,20 @@ class Clip:
 
 @dataclass
 class FeatureClip:
-    """One clip of precomputed per-frame features (DAD's ``features`` files), for feature-based models.
+    """One clip of precomputed per-frame features (DAD's, CCD's and A3D's ``vgg16_features``), for feature-based
+    models.
 
     Attributes:
-        video_id: the clip's ``ID`` field (decoded), or the file stem when the file has none.
+        video_id: DAD: the clip's ``ID`` field (decoded), or the file stem when the file has none; CCD and A3D:
+            the list's relative path without ``.npz``, e.g. ``positive/000353``.
         features: (T, N, D) float32; object 0 is the whole-frame feature, 1..N-1 the detected objects.
-        detections: (T, N-1, 6) float32 boxes (x1, y1, x2, y2, score-or-class, class-or-flag; the last two
-            columns mean different things to different consumers), or None.
+        detections: (T, N-1, 6) float32 boxes in pixels (x1, y1, x2, y2, then two columns: score and class for
+            CCD, A3D and the synthetic data; DAD's consumers read them differently), or None.
         label: 1 accident, 0 normal.
-        toa: accident frame index (90 for DAD positives), None for negatives.
-        fps: frame rate of the features (20 for DAD).
+        toa: accident frame index (90 for DAD positives; from ``Crash-1500.txt`` for CCD, from ``frame_labels``
+            for A3D), None for negatives.
+        fps: frame rate of the features (20 for DAD and A3D, 10 for CCD).
+        meta: ``path`` of the file, and for CCD and A3D ``source`` (list file:line).
     """
 
     video_id: str

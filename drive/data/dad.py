@@ -141,6 +141,16 @@ class DadFeatureDataset:
             else:
                 self.index += [(path, row, self._label(path, labels[row])) for row in range(len(labels))]
 
+    @property
+    def labels(self) -> list[int]:
+        """One label per clip, in order."""
+        return [label for *_, label in self.index]
+
+    @property
+    def source(self) -> str:
+        """The folder holding the split's files, to name in messages."""
+        return str(self.files[0].parent)
+
     @staticmethod
     def _load(path: Path, key: str) -> np.ndarray:
         try:

@@ -8,8 +8,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from . import ccd, features
+from .a3d import A3dFeatureDataset
+from .ccd import CcdDataset, CcdFeatureDataset
 from .clip import Clip
-from .dad import FEATURE_FOLDERS, DadDataset, DadFeatureDataset
+from .dad import FEATURE_FOLDERS, SPLITS, DadDataset, DadFeatureDataset
 from .dada2000 import ANNOTATION_FILE, Dada2000Dataset
 from .dada_small import PHASES, DadaSmallDataset
 from .errors import DatasetError
@@ -22,7 +25,12 @@ FORMATS = {
     "dada2000": Dada2000Dataset,
     "dad": DadDataset,
     "dad_features": DadFeatureDataset,
+    "ccd": CcdDataset,
+    "ccd_features": CcdFeatureDataset,
+    "a3d_features": A3dFeatureDataset,
 }
+#: The formats read as :class:`~drive.data.FeatureClip` (precomputed features, no frames).
+FEATURE_FORMATS = ("dad_features", "ccd_features", "a3d_features")
 
 
 def layouts_at(root: str | Path) -> list[str]:
@@ -35,10 +43,21 @@ def layouts_at(root: str | Path) -> list[str]:
         found.append("dada_small")
     if (root / ANNOTATION_FILE).is_file():
         found.append("dada2000")
-    if (root / "videos").is_dir():
+    videos = root / "videos"
+    if any((videos / split).is_dir() for split in SPLITS):
         found.append("dad")
+    elif any((videos / name).is_dir() for name in ccd.VIDEO_FOLDERS.values()):
+        found.append("ccd")  # CCD's root also holds vgg16_features/ (ccd_features): the videos decide, as for DAD
+    elif (root / features.FEATURE_FOLDER).is_dir() and any((root / name).is_dir() for name in ("detections",
+                                                                                                "frame_labels")):
+        found.append("a3d_features")
+    elif ccd.has_split_lists(root) or any((root / features.FEATURE_FOLDER / name).is_dir()
+                                           for name in ccd.FEATURE_FOLDERS.values()):
+        found.append("ccd_features")
     elif any((root / name).is_dir() for name in FEATURE_FOLDERS):
         found.append("dad_features")
+    elif videos.is_dir():
+        found.append("dad")
     return found
 
 
@@ -87,12 +106,13 @@ def open_dataset(
     saliency_size: tuple[int, int] | None = None,
     **options,
 ):
-    """Open a dataset as a sized, indexable sequence of :class:`Clip` (``FeatureClip`` for ``dad_features``).
+    """Open a dataset as a sized, indexable sequence of :class:`Clip` (``FeatureClip`` for the ``FEATURE_FORMATS``).
 
     Args:
         root: dataset root as downloaded (or as written by ``drive-synth``).
-        format: one of ``dada_small``, ``dada2000``, ``dad``, ``dad_features`` or ``auto`` (detect and log it).
-        split: ``training``/``validation``/``testing`` (aliases train/val/test); ``all`` for dada2000.
+        format: one of ``dada_small``, ``dada2000``, ``dad``, ``dad_features``, ``ccd``, ``ccd_features``,
+            ``a3d_features`` or ``auto`` (detect and log it).
+        split: ``training``/``validation``/``testing`` (aliases train/val/test); ``all`` for dada2000 and ccd.
         frame_interval: keep every n-th source frame; ``Clip.fps`` is the source fps divided by it.
         transform: a :class:`~drive.data.transforms.Resize`/``Letterbox``, or ``"resize"``/``"letterbox"``
             together with ``size`` = (H, W) pixels.
@@ -106,10 +126,10 @@ def open_dataset(
         raise ValueError(f"unknown format {format!r}; expected one of {sorted(FORMATS)} or 'auto'")
     if isinstance(transform, str):
         transform = make_transform(transform, size)
-    if format == "dad_features":
+    if format in FEATURE_FORMATS:
         if transform is not None or frame_interval != 1:
-            raise ValueError("dad_features holds precomputed features: no transform or frame_interval")
-        return DadFeatureDataset(root, split, **options)
+            raise ValueError(f"{format} holds precomputed features: no transform or frame_interval")
+        return FORMATS[format](root, split, **options)
     return FORMATS[format](root, split, frame_interval=frame_interval, transform=transform,
                            saliency_size=saliency_size, **options)
 

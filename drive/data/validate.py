@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import dad, dada2000, dada_small
+from . import a3d, ccd, dad, dada2000, dada_small, features
 from .base import (
     VideoClipDataset,
     event_consistency,
@@ -366,11 +366,190 @@ def validate_dad_features(root: Path) -> Problems:
     return problems
 
 
+def _feature_list(problems: Problems, path: Path) -> list[features.FeatureEntry]:
+    """The good lines of a feature list; each bad or repeated line is a problem at ``path:line``."""
+    lines = problems.attempt(read_lines, path)
+    entries: list[features.FeatureEntry] = []
+    seen: dict[str, int] = {}
+    for number, text in enumerate(lines or [], 1):
+        entry = problems.attempt(features.parse_feature_line, path, text, number)
+        if entry is None:
+            continue
+        if entry.relpath in seen:
+            problems.add(path, f"{entry.relpath} listed twice (first on line {seen[entry.relpath]})", number)
+            continue
+        seen[entry.relpath] = number
+        entries.append(entry)
+    if lines is not None and not entries and not any(text.strip() for text in lines):
+        problems.add(path, "the list holds no clips")
+    return entries
+
+
+def _crash_annotations(problems: Problems, root: Path) -> dict[str, ccd.CrashAnnotation] | None:
+    """CCD's ``videos/Crash-1500.txt`` by video name, each bad line a problem; None when the file is absent."""
+    path = root / "videos" / ccd.ANNOTATION
+    if not path.is_file():
+        return None
+    found: dict[str, ccd.CrashAnnotation] = {}
+    for number, text in enumerate(problems.attempt(read_lines, path) or [], 1):
+        if not text.strip():
+            continue
+        annotation = problems.attempt(ccd.parse_crash_line, path, text, number)
+        if annotation is None:
+            continue
+        if annotation.name in found:
+            problems.add(path, f"video {annotation.name} annotated twice (first on line {found[annotation.name].line})",
+                         number)
+            continue
+        found[annotation.name] = annotation
+    return found
+
+
+def _feature_splits(root: Path) -> list[str]:
+    return [split for split in features.SPLIT_LISTS if features.list_path(root, split).is_file()]
+
+
+def validate_ccd_features(root: Path) -> Problems:
+    problems = Problems()
+    splits = _feature_splits(root)
+    if not splits:
+        problems.add(root / features.FEATURE_FOLDER, "no split list (train.txt, test.txt)")
+    annotations = _crash_annotations(problems, root)
+    if annotations is None and splits:
+        problems.add(root / "videos" / ccd.ANNOTATION, "not found: the positives' accident frames come from it")
+    inventories = []
+    for split in splits:
+        path = features.list_path(root, split)
+        inventory = SplitInventory(split, (ROLES[split],), str(path))
+        for entry in _feature_list(problems, path):
+            inventory.labels.append(entry.label)
+            file = root / features.FEATURE_FOLDER / entry.relpath
+            if not file.is_file():
+                problems.add(path, f"{entry.relpath}: feature file not found ({file})", entry.line)
+                continue
+            arrays = problems.attempt(features.load_members, file, ("data", "labels"), ("det",))
+            if arrays is None:
+                continue
+            stored = problems.attempt(features.one_hot_label, file, arrays["labels"])
+            if stored is not None and stored != entry.label:
+                problems.add(path, f"{entry.relpath} is listed with label {entry.label} but its one-hot labels say "
+                                   f"{stored}", entry.line)
+            data = problems.attempt(features.check_features, file, arrays["data"], ccd.NUM_FRAMES, "data")
+            if data is not None and "det" in arrays:
+                problems.attempt(features.check_detections, file, arrays["det"], data)
+            name = Path(entry.relpath).stem
+            if entry.label and annotations is not None and name not in annotations:
+                problems.add(path, f"positive {entry.relpath} has no line in {root / 'videos' / ccd.ANNOTATION} (its "
+                                   "accident frame)", entry.line)
+        inventories.append(inventory)
+    split_checks(problems, root, inventories, check_sizes=False)
+    return problems
+
+
+def validate_a3d_features(root: Path) -> Problems:
+    problems = Problems()
+    splits = _feature_splits(root)
+    if not splits:
+        problems.add(root / features.FEATURE_FOLDER, "no split list (train.txt, test.txt)")
+    inventories = []
+    for split in splits:
+        path = features.list_path(root, split)
+        inventory = SplitInventory(split, (ROLES[split],), str(path))
+        for entry in _feature_list(problems, path):
+            inventory.labels.append(entry.label)
+            folder = entry.relpath.split("/")[0]
+            if folder in a3d.FOLDERS.values() and folder != a3d.FOLDERS[entry.label]:
+                problems.add(path, f"{entry.relpath} is labelled {entry.label} but lies under {folder}/", entry.line)
+            file = root / features.FEATURE_FOLDER / entry.relpath
+            pickle_file = root / "detections" / f"{entry.clip_id}.pkl"
+            data = None
+            if not file.is_file():
+                problems.add(path, f"{entry.relpath}: feature file not found ({file})", entry.line)
+            else:
+                arrays = problems.attempt(features.load_members, file, ("features",))
+                if arrays is not None:
+                    data = problems.attempt(features.check_features, file, arrays["features"], a3d.NUM_FRAMES,
+                                            "features")
+            if not pickle_file.is_file():
+                problems.add(path, f"{entry.relpath}: detection file not found ({pickle_file})", entry.line)
+            else:
+                detections = problems.attempt(a3d.load_array_pickle, pickle_file)
+                if detections is not None and data is not None:
+                    problems.attempt(features.check_detections, pickle_file, detections, data)
+            if entry.label:
+                labels = root / "frame_labels" / f"{Path(entry.relpath).stem}.txt"
+                if not labels.is_file():
+                    problems.add(path, f"{entry.relpath}: frame labels not found ({labels})", entry.line)
+                else:
+                    problems.attempt(a3d.parse_frame_labels, labels, a3d.NUM_FRAMES)
+        inventories.append(inventory)
+    split_checks(problems, root, inventories, check_sizes=False)
+    return problems
+
+
+def validate_ccd(root: Path, num_frames: int = ccd.NUM_FRAMES) -> Problems:
+    problems = Problems()
+    videos = {label: sorted((root / "videos" / folder).glob("*.mp4")) for label, folder in ccd.VIDEO_FOLDERS.items()}
+    if not any(videos.values()):
+        problems.add(root / "videos", f"no .mp4 videos under {' or '.join(ccd.VIDEO_FOLDERS.values())}/")
+    annotations = _crash_annotations(problems, root)
+    annotation_path = root / "videos" / ccd.ANNOTATION
+    if annotations is None and videos[1]:
+        problems.add(annotation_path, "not found: the accident videos' accident frames come from it")
+    sizes: dict[str, tuple[int, int]] = {}
+    for label, paths in videos.items():
+        for path in paths:
+            checked = _video_checks(problems, path, num_frames, "a CCD clip")
+            if checked is None:
+                continue
+            if checked[0] > num_frames:
+                problems.add(path, f"has {checked[0]} frames; CCD clips have {num_frames}")
+            if checked[1]:
+                sizes[str(path)] = checked[1]
+            toa = None
+            if label and annotations is not None:
+                if path.stem not in annotations:
+                    problems.add(annotation_path, f"no line for the accident video {path}")
+                    continue
+                toa = annotations[path.stem].toa
+            _extras_checks(problems, ccd.synthetic_paths(path), checked[0], label, toa, checked[1])
+    for name, annotation in (annotations or {}).items():
+        if not (root / "videos" / ccd.VIDEO_FOLDERS[1] / f"{name}.mp4").is_file():
+            problems.add(annotation_path, f"video {name} has no file {ccd.VIDEO_FOLDERS[1]}/{name}.mp4",
+                         annotation.line)
+    inventories = []
+    if ccd.has_split_lists(root):
+        for split in _feature_splits(root):
+            path = features.list_path(root, split)
+            inventory = SplitInventory(split, (ROLES[split],), str(path))
+            for entry in _feature_list(problems, path):
+                video = root / "videos" / ccd.VIDEO_FOLDERS[entry.label] / f"{Path(entry.relpath).stem}.mp4"
+                if not video.is_file():
+                    problems.add(path, f"{entry.relpath}: video not found ({video})", entry.line)
+                    continue
+                inventory.labels.append(entry.label)
+                if str(video) in sizes:
+                    inventory.sizes[str(video)] = sizes[str(video)]
+            inventories.append(inventory)
+    else:
+        for split in features.SPLIT_LISTS:
+            dataset = problems.attempt(ccd.CcdDataset, root, split, 1, None, None, 0 if annotations is None else None)
+            if dataset is not None:
+                inventories.append(SplitInventory(
+                    split, (ROLES[split],), dataset.source, [r.label for r in dataset.records],
+                    {r.meta["path"]: sizes[r.meta["path"]] for r in dataset.records if r.meta["path"] in sizes}))
+    split_checks(problems, root, inventories)
+    return problems
+
+
 VALIDATORS = {
     "dada_small": validate_dada_small,
     "dada2000": validate_dada2000,
     "dad": validate_dad,
     "dad_features": validate_dad_features,
+    "ccd": validate_ccd,
+    "ccd_features": validate_ccd_features,
+    "a3d_features": validate_a3d_features,
 }
 
 
@@ -394,7 +573,7 @@ def _split_source(dataset, fmt: str, root: Path, split: str) -> str:
         return str(root / dada2000.SPLIT_FILES.get(name, dada2000.ANNOTATION_FILE))  # "all": the annotations
     if fmt == "dad":
         return str(root / "videos" / dad.split_name(split))
-    return str(dataset.files[0].parent)
+    return dataset.source
 
 
 def check_splits(root, fmt, splits: dict[str, str], *, need_both_classes=("validation", "test"),
@@ -466,7 +645,7 @@ def check_splits(root, fmt, splits: dict[str, str], *, need_both_classes=("valid
                         if found is not None:
                             inventory.sizes[clip] = tuple(found)
         else:  # precomputed features: no frames
-            inventory.labels = [label for *_, label in dataset.index]
+            inventory.labels = dataset.labels
         inventories.append(inventory)
     split_checks(problems, root, inventories, need_both_classes, check_sizes=transform is None)
     return list(problems)

@@ -118,3 +118,69 @@ def build_dad_features(root: Path, split: str = "training", per_clip: bool = Fal
         folder.mkdir(parents=True, exist_ok=True)
         np.savez(folder / "batch_001.npz", data=data, labels=labels, det=det, ID=ids)
     return root
+
+
+def crash_line(name: str, first: int, frames: int = 50) -> str:
+    """A ``Crash-1500.txt`` line whose frames ``first`` .. ``frames - 1`` are labelled 1."""
+    labels = ",".join("1" if k >= first else "0" for k in range(frames))
+    return f"{name},[{labels}],285,pXOBXLUWUUc,Day,Normal,Yes"
+
+
+def ccd_arrays(value: float, label: int, t: int = 50, n: int = 3, d: int = 4) -> dict:
+    """One CCD clip's arrays: data[t, n, d] = value + t + n / 100, det boxes of ones, one-hot labels, ID."""
+    data = (value + np.arange(t)[:, None, None] + np.arange(n)[None, :, None] / 100 + np.zeros((1, 1, d)))
+    return {"data": data.astype(np.float32), "det": np.ones((t, n - 1, 6), np.float32),
+            "labels": np.array([0, 1] if label else [1, 0]), "ID": np.array(b"clip")}
+
+
+def build_ccd_features(root: Path, annotate: bool = True) -> Path:
+    """CCD features: positives 000001 (toa 30) and 000002 (first label at frame 0: toa 1), negatives 000001
+    and 000003; train.txt lists three of them, test.txt the fourth plus a positive."""
+    folder = root / "vgg16_features"
+    clips = {"positive/000001.npz": (100.0, 1), "positive/000002.npz": (200.0, 1),
+             "negative/000001.npz": (300.0, 0), "negative/000003.npz": (400.0, 0)}
+    for relpath, (value, label) in clips.items():
+        (folder / relpath).parent.mkdir(parents=True, exist_ok=True)
+        np.savez(folder / relpath, **ccd_arrays(value, label))
+    (folder / "train.txt").write_text("positive/000001.npz 1\nnegative/000001.npz 0\nnegative/000003.npz 0\n")
+    (folder / "test.txt").write_text("positive/000002.npz 1\nnegative/000003.npz 0\n")
+    if annotate:
+        (root / "videos").mkdir(parents=True, exist_ok=True)
+        lines = [crash_line("000001", 30), crash_line("000002", 0)]
+        (root / "videos" / "Crash-1500.txt").write_text("".join(line + "\n" for line in lines))
+    return root
+
+
+def build_ccd_videos(root: Path, crash=("000001", "000002"), normal=("000001", "000003"), frames: int = 50,
+                     annotate: bool = True) -> Path:
+    for folder, names in (("Crash-1500", crash), ("Normal", normal)):
+        for name in names:
+            write_avi(root / "videos" / folder / f"{name}.mp4", make_frames(frames), 10.0, "mp4v")
+    if annotate:
+        (root / "videos" / "Crash-1500.txt").write_text("".join(crash_line(n, 30 + i) + "\n"
+                                                                for i, n in enumerate(crash)))
+    return root
+
+
+def build_a3d_features(root: Path) -> Path:
+    """A3D features: positive/a01 (first label-1 frame 70), positive/a02 (frame 0: toa 1), negative/n01; train.txt
+    lists a01 and n01, test.txt a02 and n01. features[t, n, d] = value + t; detections pickled as plain arrays."""
+    import pickle
+
+    t, n, d = 100, 3, 4
+    clips = {"positive/a01": (10.0, 70), "positive/a02": (20.0, 0), "negative/n01": (30.0, None)}
+    for clip_id, (value, first) in clips.items():
+        features = (value + np.arange(t)[:, None, None] + np.zeros((1, n, d))).astype(np.float32)
+        path = root / "vgg16_features" / f"{clip_id}.npz"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(path, features=features)
+        det = root / "detections" / f"{clip_id}.pkl"
+        det.parent.mkdir(parents=True, exist_ok=True)
+        det.write_bytes(pickle.dumps(np.full((t, n - 1, 6), value, np.float32)))
+        if first is not None:
+            labels = root / "frame_labels" / f"{clip_id.split('/')[1]}.txt"
+            labels.parent.mkdir(parents=True, exist_ok=True)
+            labels.write_text("".join(f"{k} {int(k >= first)}\n" for k in range(t)))
+    (root / "vgg16_features" / "train.txt").write_text("positive/a01.npz 1\nnegative/n01.npz 0\n")
+    (root / "vgg16_features" / "test.txt").write_text("positive/a02.npz 1\nnegative/n01.npz 0\n")
+    return root

@@ -371,8 +371,8 @@ def test_cli_suggests_the_format_option_not_a_keyword(tmp_path, capsys):
     root.mkdir()
     assert data_main(["validate", str(root)]) == 2
     err = capsys.readouterr().err
-    assert f"error: {root}: found no known layout; pass --format, one of ['dad', 'dad_features', 'dada2000', " \
-           f"'dada_small']" in err
+    assert f"error: {root}: found no known layout; pass --format, one of ['a3d_features', 'ccd', 'ccd_features', " \
+           f"'dad', 'dad_features', 'dada2000', 'dada_small']" in err
     assert "format=" not in err
     both = build_dada_small(tmp_path / "both")
     (both / "annotations.csv").write_text("type,video,accident frame\n")
