@@ -38,6 +38,25 @@ class DadOutput:
 
 
 @dataclass
+class CcdOutput:
+    """How the ``ccd`` layout is written: CCD's 50 frames at 10 fps, the videos (``Crash-1500``, ``Normal``,
+    ``Crash-1500.txt``), the split lists and the ``vgg16_features`` files (stand-in descriptors, see
+    :mod:`.features`)."""
+
+    splits: dict[str, SplitCounts] = field(default_factory=lambda: {
+        "training": SplitCounts(2, 2), "testing": SplitCounts(1, 1)})
+
+
+@dataclass
+class A3dOutput:
+    """How the ``a3d`` layout is written: UString's processed A3D, 100 frames at 20 fps: the ``vgg16_features``
+    files (stand-in descriptors, see :mod:`.features`), the detection pickles and the frame labels; no videos."""
+
+    splits: dict[str, SplitCounts] = field(default_factory=lambda: {
+        "training": SplitCounts(2, 2), "testing": SplitCounts(1, 1)})
+
+
+@dataclass
 class SceneConfig:
     """What the scenes look like and how the road users behave."""
 
@@ -74,9 +93,14 @@ class SynthConfig:
     name: str = "tiny"
     seed: int = 0
     formats: list[str] = field(default_factory=lambda: ["dada_small", "dad"])
-    """Layouts to write, each into ``<out>/<format>``: any of dada_small, dad, dada2000."""
+    """Layouts to write, each into ``<out>/<format>``: any of dada_small, dad, dada2000, ccd, a3d."""
     codec: str = "XVID"
     """FourCC for .avi videos (XVID as in DADA-2000-small; FFV1 is lossless); .mp4 always uses mp4v."""
     scene: SceneConfig = field(default_factory=SceneConfig)
     dada_small: DadaSmallOutput = field(default_factory=DadaSmallOutput)
     dad: DadOutput = field(default_factory=DadOutput)
+    ccd: CcdOutput = field(default_factory=CcdOutput)
+    a3d: A3dOutput = field(default_factory=A3dOutput)
+    feature_dim: int = 32
+    """Length of the per-object descriptor in the ccd and a3d feature files, a stand-in for VGG-16's 4096
+    (:mod:`drive.data.synthetic.features`): 3 g^2 grid colours + 5 box numbers, zero-padded."""

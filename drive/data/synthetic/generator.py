@@ -16,6 +16,7 @@ import numpy as np
 
 from ...fileio import partial_path
 from ...seeding import derive_rng
+from .. import a3d, ccd
 from ..base import format_events
 from ..clip import Clip
 from ..dad import FPS as DAD_FPS
@@ -28,14 +29,19 @@ from ..dada2000 import synthetic_paths as dada2000_paths
 from ..dada2000 import write_dada2000_index, write_dada2000_video
 from ..dada_small import synthetic_paths as dada_small_paths
 from ..dada_small import write_dada_small_list, write_dada_small_video
-from ..video import atomic_write_text
+from ..features import FEATURE_FOLDER, SPLIT_LISTS
+from ..video import atomic_write_text, write_video
 from .attention import attention
 from .config import SceneConfig, SynthConfig
 from .events import event_frames, kinematics
+from .features import object_features
 from .render import ground_truth_boxes, render, scene_geometry, visible_mask, visible_pixels
 from .scene import HAZARD_KINDS, Scene, in_contact, simulate, user_time_to_collision
 
-LAYOUTS = ("dada_small", "dad", "dada2000")
+LAYOUTS = ("dada_small", "dad", "dada2000", "ccd", "a3d")
+#: The formats (readers and validators) that read each layout's folder.
+LAYOUT_FORMATS = {"dada_small": ("dada_small",), "dad": ("dad",), "dada2000": ("dada2000",),
+                  "ccd": ("ccd", "ccd_features"), "a3d": ("a3d_features",)}
 CATEGORY = {kind: str(i) for i, kind in enumerate(HAZARD_KINDS, 1)}  # accident category folder per hazard
 NEGATIVE_CATEGORY = "0"
 
@@ -191,6 +197,62 @@ def _write_dad(cfg: SynthConfig, out: Path, split: str, label: int, index: int) 
     return {"split": split, "label": label, "frames": clip.num_frames, "rows": None}
 
 
+def feature_clip(cfg: SynthConfig, layout: str, split: str, label: int, index: int) -> tuple[str, Clip]:
+    """Clip ``index`` of the ``ccd`` (50 frames at 10 fps) or ``a3d`` (100 at 20 fps) layout: (name, clip), the
+    accident at ``toa_position`` of the clip."""
+    frames, fps = (ccd.NUM_FRAMES, ccd.FPS) if layout == "ccd" else (a3d.NUM_FRAMES, a3d.FPS)
+    rng = derive_rng(cfg.seed, layout, split, label, index)
+    toa = _toa_for(rng, cfg.scene, frames) if label else None
+    clip = generate_clip(cfg.scene, rng, frames, fps, label, toa)
+    return f"{index + 1:06d}", clip
+
+
+def _write_ccd(cfg: SynthConfig, out: Path, split: str, label: int, index: int) -> dict:
+    name, clip = feature_clip(cfg, "ccd", split, label, index)
+    root = out / "ccd"
+    video = root / "videos" / ccd.VIDEO_FOLDERS[label] / f"{name}.mp4"
+    write_video(video, clip.frames, clip.fps)
+    _write_extras(ccd.synthetic_paths(video), clip)
+    relpath = f"{ccd.FEATURE_FOLDERS[label]}/{name}.npz"
+    features, detections = object_features(clip.frames, clip.meta["boxes"], cfg.feature_dim)
+    save_npz(root / FEATURE_FOLDER / relpath, data=features, det=detections,
+             labels=np.array([0, 1] if label else [1, 0]), ID=np.array(name.encode()))
+    crash = None
+    if label:
+        labels = ",".join("1" if k >= clip.toa else "0" for k in range(clip.num_frames))
+        crash = f"{name},[{labels}],0,synthetic,Day,Normal,Yes"  # the last three: timing, weather, ego involved
+    return {"split": split, "label": label, "frames": clip.num_frames, "rows": None, "list": f"{relpath} {label}",
+            "crash": crash}
+
+
+def _write_a3d(cfg: SynthConfig, out: Path, split: str, label: int, index: int) -> dict:
+    name, clip = feature_clip(cfg, "a3d", split, label, index)
+    root = out / "a3d"
+    folder = a3d.FOLDERS[label]
+    features, detections = object_features(clip.frames, clip.meta["boxes"], cfg.feature_dim)
+    save_npz(root / FEATURE_FOLDER / folder / f"{name}.npz", features=features)
+    a3d.write_detections_pickle(root / "detections" / folder / f"{name}.pkl", detections)
+    accident = clip.num_frames if clip.toa is None else clip.toa
+    atomic_write_text(root / "frame_labels" / f"{name}.txt",
+                      "".join(f"{k} {int(k >= accident)}\n" for k in range(clip.num_frames)))
+    return {"split": split, "label": label, "frames": clip.num_frames, "rows": None,
+            "list": f"{folder}/{name}.npz {label}"}
+
+
+def _write_feature_lists(root: Path, by_split: dict[str, list[dict]]) -> None:
+    """``vgg16_features/{train,test}.txt``: one ``<relpath>.npz <label>`` line per clip, positives first."""
+    for split, items in by_split.items():
+        atomic_write_text(root / FEATURE_FOLDER / SPLIT_LISTS[split], "".join(r["list"] + "\n" for r in items))
+
+
+def save_npz(path: Path, **arrays: np.ndarray) -> None:
+    """Write ``arrays`` as an uncompressed ``.npz`` (no pickles); the file appears only when complete."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = partial_path(path)
+    np.savez(tmp, **arrays)
+    tmp.replace(path)
+
+
 def _jobs(cfg: SynthConfig, out: Path, splits: dict) -> list:
     jobs, index = [], 0
     for split, counts in splits.items():
@@ -278,7 +340,9 @@ def generate_dataset(cfg: SynthConfig, out: str | Path, workers: int = 1) -> dic
     """Generate every layout of ``cfg.formats`` under ``out/<layout>``; return a summary (also written as JSON).
 
     ``dada_small`` and ``dada2000`` hold the same clips (the second as image folders); ``dad`` holds its own
-    100-frame, 20 fps clips. Each layout also gets, per video, the ground-truth risk per frame (``risk/``
+    100-frame, 20 fps clips; ``ccd`` its 50-frame, 10 fps clips as videos and as feature files, ``a3d`` its
+    100-frame, 20 fps clips as feature files only (stand-in descriptors of ``feature_dim``, :mod:`.features`).
+    Each layout with videos also gets, per video, the ground-truth risk per frame (``risk/``
     files, which the readers load into ``Clip.risk``), the event frames (``events/``) and the kinematics
     (``kinematics/``), which they load into ``Clip.meta`` (data/README.md). Clips are written as they are
     drawn, so memory does not grow with the number of clips; the list and index files are written last.
@@ -310,6 +374,16 @@ def generate_dataset(cfg: SynthConfig, out: str | Path, workers: int = 1) -> dic
         records = _map(_write_dad, _jobs(cfg, out, cfg.dad.splits), workers)
         summary["layouts"]["dad"] = _split_summary(
             {split: [r for r in records if r["split"] == split] for split in cfg.dad.splits})
+    for layout, write, splits in (("ccd", _write_ccd, cfg.ccd.splits), ("a3d", _write_a3d, cfg.a3d.splits)):
+        if layout not in cfg.formats:
+            continue
+        records = _map(write, _jobs(cfg, out, splits), workers)
+        by_split = {split: [r for r in records if r["split"] == split] for split in splits}
+        _write_feature_lists(out / layout, by_split)
+        if layout == "ccd":
+            atomic_write_text(out / "ccd" / "videos" / ccd.ANNOTATION,
+                              "".join(r["crash"] + "\n" for r in records if r["crash"]))
+        summary["layouts"][layout] = _split_summary(by_split)
     summary["seconds"] = round(time.perf_counter() - started, 2)
     atomic_write_text(out / MANIFEST, json.dumps({"config": _plain(cfg), "complete": True, "summary": summary},
                                                  indent=2))
@@ -332,13 +406,15 @@ def write_boxes(cfg: SynthConfig, out: str | Path, workers: int = 1) -> dict[str
     if not _check_same_config(cfg, out, how).get("complete"):
         raise OutputRefused(f"{out}: its generation did not finish ({MANIFEST} is marked incomplete); finish it first "
                             f"(drive-synth synth={cfg.name} out={out}), which writes the boxes too")
-    written = {layout: 0 for layout in cfg.formats}
+    written = {layout: 0 for layout in cfg.formats if layout != "a3d"}  # a3d has no videos, so no boxes files
     if any(f in cfg.formats for f in ("dada_small", "dada2000")):
         for counts in _map(_backfill_dada, _jobs(cfg, out, cfg.dada_small.splits), workers):
             for layout, count in counts.items():
                 written[layout] += count
     if "dad" in cfg.formats:
         written["dad"] = sum(_map(_backfill_dad, _jobs(cfg, out, cfg.dad.splits), workers))
+    if "ccd" in cfg.formats:
+        written["ccd"] = sum(_map(_backfill_ccd, _jobs(cfg, out, cfg.ccd.splits), workers))
     return written
 
 
@@ -365,6 +441,17 @@ def _backfill_dad(cfg: SynthConfig, out: Path, split: str, label: int, index: in
         return 0
     rng = derive_rng(cfg.seed, "dad", split, label, index)
     save_npy(path, clip_boxes(cfg.scene, rng, DAD_FRAMES, DAD_FPS, label, DAD_TOA if label else None)[1])
+    return 1
+
+
+def _backfill_ccd(cfg: SynthConfig, out: Path, split: str, label: int, index: int) -> int:
+    name = f"{index + 1:06d}"
+    path = ccd.synthetic_paths(out / "ccd" / "videos" / ccd.VIDEO_FOLDERS[label] / f"{name}.mp4")["boxes"]
+    if path.is_file():
+        return 0
+    rng = derive_rng(cfg.seed, "ccd", split, label, index)
+    toa = _toa_for(rng, cfg.scene, ccd.NUM_FRAMES) if label else None
+    save_npy(path, clip_boxes(cfg.scene, rng, ccd.NUM_FRAMES, ccd.FPS, label, toa)[1])
     return 1
 
 

@@ -10,7 +10,7 @@ from omegaconf import OmegaConf
 
 from ..validate import validate
 from .config import SynthConfig
-from .generator import OutputRefused, check_output, generate_dataset, manifest_complete, write_boxes
+from .generator import LAYOUT_FORMATS, OutputRefused, check_output, generate_dataset, manifest_complete, write_boxes
 
 CONFIG_DIR = Path(__file__).resolve().parents[3] / "configs"
 
@@ -41,11 +41,20 @@ def synthesize(cfg: SynthConfig, out: str | Path, workers: int = 1, check: bool 
             echo(f"  {layout:<11} {split:<11} {counts['positives']:>4} positive, {counts['negatives']:>4} "
                  f"negative, {counts['frames']:>6} frames{rows}")
         if check:
-            found = validate(Path(out) / layout, layout)
-            problems += found
-            echo(f"  {layout:<11} check:      " + ("clean" if not found else f"{len(found)} problem(s)"))
-            for line in found:
-                echo(f"    {line}")
+            problems += _check(Path(out) / layout, layout, echo)
+    return problems
+
+
+def _check(root: Path, layout: str, echo) -> list[str]:
+    """Validate a written layout with each format that reads it; echo and return the problems."""
+    problems: list[str] = []
+    for fmt in LAYOUT_FORMATS[layout]:
+        found = validate(root, fmt)
+        problems += found
+        label = "check:" if fmt == layout else f"{fmt}:"
+        echo(f"  {layout:<11} {label:<11} " + ("clean" if not found else f"{len(found)} problem(s)"))
+        for line in found:
+            echo(f"    {line}")
     return problems
 
 
@@ -58,11 +67,7 @@ def add_boxes(cfg: SynthConfig, out: str | Path, workers: int = 1, check: bool =
     for layout, count in written.items():
         echo(f"  {layout:<11} boxes: wrote {count} missing file(s) in {Path(out) / layout}")
         if check:
-            found = validate(Path(out) / layout, layout)
-            problems += found
-            echo(f"  {layout:<11} check:      " + ("clean" if not found else f"{len(found)} problem(s)"))
-            for line in found:
-                echo(f"    {line}")
+            problems += _check(Path(out) / layout, layout, echo)
     return problems
 
 

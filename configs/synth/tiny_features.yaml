@@ -1,0 +1,18 @@
+# tiny_features: for tests of the feature layouts. CCD (50 frames at 10 fps: videos, Crash-1500.txt, lists,
+# vgg16_features) and UString's processed A3D (100 frames at 20 fps: features, detection pickles, frame labels),
+# 3 + 3 clips each at the tiny frame size; about two seconds to generate:
+#   drive-synth synth=tiny_features out=/tmp/tiny_features
+name: tiny_features
+formats: [ccd, a3d]
+feature_dim: 32
+scene:
+  size: [48, 112]
+  observers: 1
+ccd:
+  splits:
+    training: {positives: 2, negatives: 1}
+    testing: {positives: 1, negatives: 1}
+a3d:
+  splits:
+    training: {positives: 1, negatives: 1}
+    testing: {positives: 1, negatives: 1}
