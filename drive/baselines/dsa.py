@@ -35,13 +35,13 @@ class DSA(nn.Module):
 
     def forward(self, batch: FeatureBatch) -> dict[str, torch.Tensor]:
         x = self.embed(batch.features)
-        b, t = batch.mask.shape
+        b = batch.size
         h = x.new_zeros(b, self.cfg.hidden_dim)
         c = x.new_zeros(b, self.cfg.hidden_dim)
         logits, weights = [], []
-        for step in range(t):
-            attended, alpha = self.attention(h, x[:, step, 1:], batch.objects[:, step])  # from h_{t-1}
-            h, c = self.cell(torch.cat([x[:, step, 0], attended], dim=-1), (h, c))
+        for x_t, real in zip(x.unbind(1), batch.objects.unbind(1), strict=True):  # unbound once (see UString)
+            attended, alpha = self.attention(h, x_t[:, 1:], real)  # from h_{t-1}
+            h, c = self.cell(torch.cat([x_t[:, 0], attended], dim=-1), (h, c))
             logits.append(self.head(h))
             weights.append(alpha)
         return {"logits": torch.stack(logits, 1), "attention": torch.stack(weights, 1)}

@@ -61,15 +61,14 @@ class DSTA(nn.Module):
 
     def forward(self, batch: FeatureBatch) -> dict[str, torch.Tensor]:
         x = self.embed(batch.features)
-        b, t = batch.mask.shape
-        h = x.new_zeros(b, self.cfg.hidden_dim)
+        h = x.new_zeros(batch.size, self.cfg.hidden_dim)
         history, logits, weights, hiddens = [], [], [], []
-        for step in range(t):
-            attended, alpha = self.spatial(h, x[:, step, 1:], batch.objects[:, step])
+        for step, (x_t, real) in enumerate(zip(x.unbind(1), batch.objects.unbind(1), strict=True)):  # unbound once
+            attended, alpha = self.spatial(h, x_t[:, 1:], real)
             history.append(h)
             if step >= self.first_aggregated_step:
                 h = self.temporal(torch.stack(history[-self.cfg.temporal_window:][::-1]))
-            h = self.cell(torch.cat([attended, x[:, step, 0]], dim=-1), h)
+            h = self.cell(torch.cat([attended, x_t[:, 0]], dim=-1), h)
             logits.append(self.head(h))
             weights.append(alpha)
             hiddens.append(h)
@@ -77,17 +76,17 @@ class DSTA(nn.Module):
                "video_logits": self.video_head(self.aggregate(torch.stack(hiddens, 1), batch.mask))}
         out["logits"] = out["object_logits"]
         if self.cfg.fusion == "score":
-            out["frame_logits"] = self._frame_branch(x[:, :, 0])
+            out["frame_logits"] = self._frame_branch(x[:, :, 0].unbind(1))
             p = (self.cfg.fusion_weight * accident_scores(out["object_logits"])
                  + (1 - self.cfg.fusion_weight) * accident_scores(out["frame_logits"]))
             out["logits"] = torch.stack([torch.log1p(-p.clamp(max=1 - 1e-7)), torch.log(p.clamp(min=1e-7))], -1)
         return out
 
-    def _frame_branch(self, frames: torch.Tensor) -> torch.Tensor:
-        h = frames.new_zeros(frames.shape[0], self.cfg.hidden_dim)
+    def _frame_branch(self, frames: tuple[torch.Tensor, ...]) -> torch.Tensor:
+        h = frames[0].new_zeros(frames[0].shape[0], self.cfg.hidden_dim)
         logits = []
-        for step in range(frames.shape[1]):
-            h = self.frame_cell(frames[:, step], h)
+        for frame in frames:
+            h = self.frame_cell(frame, h)
             logits.append(self.frame_head(h))
         return torch.stack(logits, 1)
 

@@ -4,7 +4,8 @@ Per step: the frame's and the objects' features are embedded (phi_x); each objec
 embeddings; two graph convolutions over an object graph weighted by box geometry (:func:`.layers.box_adjacency`)
 give a latent z per node, the second one also reading the recurrent state; a Bayesian two-layer predictor
 (Bayes by backprop) reads all nodes' z and gives the step's logits, averaged over ``bayes_samples`` weight draws
-in training; a graph GRU (its gates graph convolutions) updates the per-node recurrent state from [x, z].
+in training (each draw shared by a batch's steps); a graph GRU (its gates graph convolutions) updates the
+per-node recurrent state from [x, z].
 
 Losses (UString's defaults as weights): the exponential loss; the variational term (log posterior - log prior)
 of each draw, divided by the batches per epoch; the uncertainty-ranking loss, which asks the epistemic
@@ -89,30 +90,31 @@ class UString(nn.Module):
         b, t = batch.mask.shape
         h = x.new_zeros(b, self.num_objects, self.cfg.hidden_dim)
         adjacency = box_adjacency(batch.boxes, batch.objects, self.cfg.edge_scale)  # (B, T, N, N)
-        sampling = self.training
-        logits, epistemic, kl, states = [], [], x.new_zeros(()), []
-        for step in range(t):
-            frame = x[:, step, :1].expand(-1, self.num_objects, -1)
-            nodes = torch.cat([x[:, step, 1:], frame], dim=-1)
-            a = adjacency[:, step]
+        latents, states = [], []
+        # unbind once: indexing x[:, step] would make autograd scatter every step's gradient into a zero tensor
+        # of the whole batch's size
+        for x_t, a in zip(x.unbind(1), adjacency.unbind(1), strict=True):
+            nodes = torch.cat([x_t[:, 1:], x_t[:, :1].expand(-1, self.num_objects, -1)], dim=-1)
             z = self.gcn2(torch.cat([torch.relu(self.gcn1(nodes, a)), h], dim=-1), a)
-            flat = z.reshape(b, -1)
-            if sampling:
-                draws = []
-                for _ in range(self.cfg.bayes_samples):
-                    draws.append(self.predictor(flat, sample=True))
-                    kl = kl + (self.predictor.log_posterior() - self.predictor.log_prior()) / self.cfg.bayes_samples
-                draws = torch.stack(draws)
-                logits.append(draws.mean(0))
-                epistemic.append(uncertainties(torch.softmax(draws, -1))[1])
-            else:
-                logits.append(self.predictor(flat, sample=False))
+            latents.append(z.reshape(b, -1))
             h = self.rnn(torch.cat([nodes, z], dim=-1), h, a)
             states.append(torch.cat([h.mean(1), h.max(1).values], dim=-1))
-        out = {"logits": torch.stack(logits, 1),
-               "video_logits": self.video_head(self.aggregate(torch.stack(states, 1), batch.mask))}
-        if sampling:
-            out["epistemic"], out["kl"] = torch.stack(epistemic, 1), kl
+        flat = torch.stack(latents, 1)  # (B, T, N * Z): the predictor does not feed the recurrence
+        out = {"video_logits": self.video_head(self.aggregate(torch.stack(states, 1), batch.mask))}
+        if not self.training:
+            out["logits"] = self.predictor(flat, sample=False)
+            return out
+        # Bayes by backprop: bayes_samples weight draws, each shared by the batch's steps (UString draws anew at
+        # every step; one draw per batch gives the same expected loss at a 1/T of the cost); the variational
+        # term is counted once per step, as UString sums it over the steps
+        draws, kl = [], flat.new_zeros(())
+        for _ in range(self.cfg.bayes_samples):
+            draws.append(self.predictor(flat, sample=True))
+            kl = kl + t * (self.predictor.log_posterior() - self.predictor.log_prior()) / self.cfg.bayes_samples
+        draws = torch.stack(draws)  # (S, B, T, 2)
+        s_count = len(draws)
+        _, epistemic = uncertainties(torch.softmax(draws, -1).reshape(s_count, b * t, 2))
+        out.update(logits=draws.mean(0), epistemic=epistemic.view(b, t), kl=kl)
         return out
 
     def losses(self, batch: FeatureBatch, out: dict, context: dict) -> dict[str, torch.Tensor]:
