@@ -100,6 +100,12 @@ class FeatureSplit:
                 "video_id": clip.video_id, "meta": clip.meta}
 
 
+def clip_labels(dataset) -> list[int]:
+    """Every clip's label: from the feature readers' indexes (no arrays read), else clip by clip."""
+    labels = getattr(dataset, "labels", None)
+    return list(labels) if labels is not None else [dataset[i].label for i in range(len(dataset))]
+
+
 def held_out(labels: np.ndarray, fraction: float) -> np.ndarray:
     """Indices of every k-th clip of each class (k = round(1 / fraction)), at least one per class."""
     step = max(1, round(1 / fraction))
@@ -155,7 +161,7 @@ class BaselineWorkspace(Workspace):
             except (DatasetError, ValueError) as err:
                 problems.append(f"data.{'val' if role == 'validation' else role}_split={split}: {err}")
                 continue
-            labels = {label for *_, label in getattr(dataset, "index", [])} or {dataset[0].label}
+            labels = set(clip_labels(dataset))
             if role != "train" and labels != {0, 1}:
                 problems.append(f"{data.root} {split}: needs accident and normal clips (AUC and AP need both); "
                                 f"has only label {labels}")
@@ -170,8 +176,7 @@ class BaselineWorkspace(Workspace):
         frame_size = tuple(cfg.data.frame_size)
         train = self._open(cfg.data.train_split)
         if cfg.data.val_split is None:
-            labels = np.array([label for *_, label in train.index]) if hasattr(train, "index") else \
-                np.array([train[i].label for i in range(len(train))])
+            labels = np.array(clip_labels(train))
             val_idx = held_out(labels, cfg.data.val_from_train)
             rest = np.setdiff1d(np.arange(len(train)), val_idx)
             val = torch.utils.data.Subset(train, val_idx.tolist())
