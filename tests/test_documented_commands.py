@@ -9,17 +9,21 @@ import pytest
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-import drive.cli.probe  # noqa: F401  (each app registers its schema on import)
+import drive.cli.features  # noqa: F401  (each app registers its schema on import)
+import drive.cli.probe  # noqa: F401
 import drive.cli.synth  # noqa: F401
 import drive.cli.train  # noqa: F401
+import drive.cli.train_baseline  # noqa: F401
 import drive.cli.train_saliency  # noqa: F401
 from drive.cli._hydra import CONFIGS
 
 ROOT = Path(__file__).resolve().parents[1]
-APPS = {"drive-synth": "synth", "drive-train": "train", "drive-train-saliency": "saliency", "drive-probe": "probe"}
+APPS = {"drive-synth": "synth", "drive-train": "train", "drive-train-saliency": "saliency", "drive-probe": "probe",
+        "drive-features": "features", "drive-train-baseline": "baseline"}
 DOCUMENTS = [ROOT / "README.md", ROOT / "data" / "README.md", *sorted((ROOT / "docs").glob("*.md")),
              *sorted((ROOT / "configs").rglob("*.yaml"))]
-COMMAND = re.compile(r"(?<![\w/-])(drive-synth|drive-train-saliency|drive-train|drive-probe)(?![\w-])")
+COMMAND = re.compile(r"(?<![\w/-])(drive-synth|drive-train-saliency|drive-train-baseline|drive-train|drive-probe|"
+                     r"drive-features)(?![\w-])")
 ALTERNATIVE = "\u2016"  # stands for a table's escaped ``\|`` while a line is split
 
 
