@@ -35,7 +35,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: {problem}", file=sys.stderr)
             return 2
         base = Path(args.out) if args.out else Path(args.checkpoint).parent.parent / f"eval_{args.split}"
-        args.dump = score_split(args.checkpoint, args.split, base / "scores.npz")
+        try:
+            args.dump = score_split(args.checkpoint, args.split, base / "scores.npz")
+        except ValueError as err:  # not DRIVE's agent, or a damaged checkpoint: the message says which
+            print(f"error: {err}", file=sys.stderr)
+            return 2
     dump = load_dump(args.dump)
     missing = [f"{name} needs the dump's {', '.join(k for k in NEEDS[name] if k not in dump)}" for name in asked
                if not all(k in dump for k in NEEDS[name])]

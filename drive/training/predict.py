@@ -46,6 +46,9 @@ def load_run(checkpoint: str | Path, device: str = "cpu", cache: bool = True):
     cache would keep every frame's maps, up to its memory limit).
     """
     payload = load_checkpoint(checkpoint, map_location=device)
+    if payload.get("kind") == "baseline":
+        raise ValueError(f"{checkpoint}: a checkpoint of drive-train-baseline (a feature anticipator, which reads "
+                         "features, not video): score that run from its test_scores.npz with drive-eval")
     if payload.get("kind") != "agent":
         raise ValueError(f"{checkpoint}: not an agent checkpoint of drive-train")
     if payload.get("algo", "sac_drive") != "sac_drive":

@@ -22,6 +22,7 @@ from drive.training.anticipators import (
     train_baseline,
 )
 from drive.training.checkpoints import load_checkpoint
+from drive.training.predict import load_run
 from drive.training.preflight import PreflightError
 
 from ..baselines.builders import write_feature_dataset, write_feature_split
@@ -53,6 +54,8 @@ def test_a_baseline_trains_and_writes_the_run_files(name, features, tmp_path):
     assert again["auc_video"] == pytest.approx(results["test"]["auc_video"])  # the dump is what was scored
     best = load_checkpoint(tmp_path / "checkpoints" / "best.pt", kind="baseline")
     assert best["feature_dim"] == 8 and best["num_objects"] == 3 and best["baseline_config"]["name"] == name
+    with pytest.raises(ValueError, match="a checkpoint of drive-train-baseline"):
+        load_run(tmp_path / "checkpoints" / "best.pt")  # drive-eval --checkpoint and drive-predict read agents only
     if name == "adalea":  # the penalty window follows the previous epoch's validation ATTC
         first, second = summary["history"]
         assert first["adalea_attc"] == 0.0 and second["adalea_attc"] == pytest.approx(first["val"]["mtta"])
