@@ -13,6 +13,7 @@ from torch.utils.data import Dataset
 from .clip import Clip
 from .errors import DatasetError
 from .transforms import Letterbox, LetterboxGeometry, Resize, Transform, map_boxes
+from .video import read_frames, video_size
 
 
 @dataclass(frozen=True)
@@ -448,3 +449,35 @@ def gray_to_unit(maps: np.ndarray) -> np.ndarray:
 
 def unit_to_gray(maps: np.ndarray) -> np.ndarray:
     return np.round(np.clip(maps, 0.0, 1.0) * 255).astype(np.uint8)
+
+
+class VideoFileDataset(VideoClipDataset):
+    """A reader whose every record is one video file (``record.meta["path"]``, frames at ``self.fps``), its
+    synthetic extras where :meth:`extras` puts them (DAD and CCD)."""
+
+    fps: float
+
+    @abstractmethod
+    def extras(self, video: str) -> dict[str, Path]:
+        """The ``risk``, ``events``, ``kinematics`` and ``boxes`` paths of a video file."""
+
+    def risk_path(self, record):
+        return self.extras(record.meta["path"])["risk"]
+
+    def events_path(self, record):
+        return self.extras(record.meta["path"])["events"]
+
+    def kinematics_path(self, record):
+        return self.extras(record.meta["path"])["kinematics"]
+
+    def boxes_path(self, record):
+        return self.extras(record.meta["path"])["boxes"]
+
+    def read_frames(self, record, indices):
+        return read_frames(record.meta["path"], indices), self.fps
+
+    def frames_path(self, record):
+        return record.meta["path"]
+
+    def source_size(self, record):
+        return video_size(record.meta["path"])

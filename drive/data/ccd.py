@@ -25,7 +25,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from .base import ClipRecord, VideoClipDataset, read_lines
+from .base import ClipRecord, VideoFileDataset, read_lines
 from .clip import FeatureClip
 from .errors import DatasetError
 from .features import (
@@ -39,7 +39,6 @@ from .features import (
     parse_feature_list,
     split_name,
 )
-from .video import read_frames, video_size
 
 NUM_FRAMES = 50
 FPS = 10.0
@@ -129,7 +128,7 @@ def has_split_lists(root: Path) -> bool:
     return any(list_path(root, split).is_file() for split in ("training", "testing"))
 
 
-class CcdDataset(VideoClipDataset):
+class CcdDataset(VideoFileDataset):
     """CCD video clips (``ccd``): ``num_frames`` frames at ``fps``; label 1 for ``Crash-1500``, 0 for ``Normal``.
 
     Args:
@@ -183,26 +182,8 @@ class CcdDataset(VideoClipDataset):
             found += [(path, label, str(folder), None) for path in names]
         return found
 
-    def risk_path(self, record):
-        return synthetic_paths(record.meta["path"])["risk"]
-
-    def events_path(self, record):
-        return synthetic_paths(record.meta["path"])["events"]
-
-    def kinematics_path(self, record):
-        return synthetic_paths(record.meta["path"])["kinematics"]
-
-    def boxes_path(self, record):
-        return synthetic_paths(record.meta["path"])["boxes"]
-
-    def read_frames(self, record, indices):
-        return read_frames(record.meta["path"], indices), self.fps
-
-    def frames_path(self, record):
-        return record.meta["path"]
-
-    def source_size(self, record):
-        return video_size(record.meta["path"])
+    def extras(self, video):
+        return synthetic_paths(video)
 
 
 def synthetic_paths(video: str | Path) -> dict[str, Path]:

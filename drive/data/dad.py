@@ -24,10 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .base import ClipRecord, VideoClipDataset
+from .base import ClipRecord, VideoFileDataset
 from .clip import Clip, FeatureClip
 from .errors import DatasetError
-from .video import read_frames, video_size, write_video
+from .video import write_video
 
 SPLITS = ("training", "testing")
 SPLIT_ALIASES = {"train": "training", "test": "testing"}
@@ -59,7 +59,7 @@ def list_videos(root: Path, split: str) -> list[tuple[Path, int]]:
     return found
 
 
-class DadDataset(VideoClipDataset):
+class DadDataset(VideoFileDataset):
     """DAD video clips: ``num_frames`` frames at ``fps``, accident at frame ``toa`` for positives."""
 
     format = "dad"
@@ -80,26 +80,8 @@ class DadDataset(VideoClipDataset):
         ]
         super().__init__(records, frame_interval, transform, saliency_size)
 
-    def risk_path(self, record):
-        return synthetic_paths(record.meta["path"])["risk"]
-
-    def events_path(self, record):
-        return synthetic_paths(record.meta["path"])["events"]
-
-    def kinematics_path(self, record):
-        return synthetic_paths(record.meta["path"])["kinematics"]
-
-    def boxes_path(self, record):
-        return synthetic_paths(record.meta["path"])["boxes"]
-
-    def read_frames(self, record, indices):
-        return read_frames(record.meta["path"], indices), self.fps
-
-    def frames_path(self, record):
-        return record.meta["path"]
-
-    def source_size(self, record):
-        return video_size(record.meta["path"])
+    def extras(self, video):
+        return synthetic_paths(video)
 
 
 def synthetic_paths(video: str | Path) -> dict[str, Path]:
