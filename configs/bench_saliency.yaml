@@ -9,4 +9,4 @@ epochs: 2   # validation CC 0.835 after one epoch, 0.857 after two (about 10 min
 
 hydra:
   run:
-    dir: outputs/bench/saliency
+    dir: ${drive.rank_dir:outputs/bench/saliency}

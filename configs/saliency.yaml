@@ -1,6 +1,8 @@
 # drive-train-saliency: pretrain a saliency network on a dataset's attention maps.
 #   drive-train-saliency                                   # light model on the synthetic `small` data
 #   drive-train-saliency data=dada_small saliency=mlnet saliency.vgg16_weights=/path/vgg16.pth
+#   drive-train-saliency resume=outputs/saliency/<time>                # continue an interrupted run
+#   torchrun --nproc-per-node 4 -m drive.cli.train_saliency epochs=6    # 4 processes (DDP), one clip each per step
 defaults:
   - saliency_schema   # the structured schema (drive.training.saliency.SaliencyTrainConfig)
   - data: synthetic_small
@@ -20,10 +22,17 @@ max_train_clips: null
 max_val_clips: null
 num_workers: 0          # DataLoader workers decoding clips (raise on machines with spare cores)
 keep_checkpoints: 3
+clips_per_step: null    # clips per optimisation step (null: one per process; torchrun needs a multiple of them)
+resume: null            # a run folder to continue (its saved config is used)
 
 hydra:
-  run:
-    dir: outputs/saliency/${now:%Y-%m-%d_%H-%M-%S}
+  run:   # a resumed run logs into RUN_DIR (Hydra's record to RUN_DIR/.hydra/resume_<time>); under torchrun only rank 0 writes here
+    dir: ${drive.rank_dir:${drive.resume_or:${resume},outputs/saliency/${now:%Y-%m-%d_%H-%M-%S}}}
+  output_subdir: ${drive.rank_subdir:${drive.hydra_subdir:${resume},${now:%Y-%m-%d_%H-%M-%S}}}
+  job_logging:
+    handlers:
+      file:
+        filename: ${drive.rank_log:${hydra.runtime.output_dir}/${hydra.job.name}.log}
   sweep:
     dir: multirun/saliency/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.num}

@@ -1,5 +1,6 @@
 """Every ``drive-*`` Hydra command line quoted in the README, data/README.md, docs/ and the config headers
-composes (Hydra's compose API: nothing runs), so a documented override that does not exist fails the suite."""
+composes (Hydra's compose API: nothing runs), so a documented override that does not exist fails the suite. A
+``torchrun ... -m drive.cli.<app>`` line counts as the app's."""
 
 import re
 from itertools import product
@@ -19,7 +20,10 @@ ROOT = Path(__file__).resolve().parents[1]
 APPS = {"drive-synth": "synth", "drive-train": "train", "drive-train-saliency": "saliency", "drive-probe": "probe"}
 DOCUMENTS = [ROOT / "README.md", ROOT / "data" / "README.md", *sorted((ROOT / "docs").glob("*.md")),
              *sorted((ROOT / "configs").rglob("*.yaml"))]
-COMMAND = re.compile(r"(?<![\w/-])(drive-synth|drive-train-saliency|drive-train|drive-probe)(?![\w-])")
+MODULES = {"drive.cli.synth": "drive-synth", "drive.cli.train_saliency": "drive-train-saliency",
+           "drive.cli.train": "drive-train", "drive.cli.probe": "drive-probe"}
+COMMAND = re.compile(r"(?<![\w/-])(drive-synth|drive-train-saliency|drive-train|drive-probe|"
+                     r"drive\.cli\.synth|drive\.cli\.train_saliency|drive\.cli\.train|drive\.cli\.probe)(?![\w-])")
 ALTERNATIVE = "\u2016"  # stands for a table's escaped ``\|`` while a line is split
 
 
@@ -33,7 +37,7 @@ def _command_lines(path: Path):
         line = line.replace("\\|", ALTERNATIVE)
         for match in COMMAND.finditer(line):
             rest = re.split(r"`|\||\s#\s|;|\)", line[match.end():])[0]
-            yield number, rest, match.group(1)
+            yield number, rest, MODULES.get(match.group(1), match.group(1))
 
 
 def _overrides(rest: str) -> tuple[str | None, list[list[str]]] | None:

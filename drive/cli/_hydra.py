@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from contextlib import contextmanager
+from functools import cache
 from pathlib import Path
 from typing import TypeVar
 
@@ -29,8 +31,42 @@ def _hydra_subdir(resume, stamp: str) -> str:
     return f".hydra/resume_{stamp}" if _resuming(resume) else ".hydra"
 
 
+@cache
+def _scratch_dir() -> str:
+    import atexit
+    import shutil
+    import tempfile
+
+    path = tempfile.mkdtemp(prefix=f"drive-rank{os.environ.get('RANK', '0')}-")
+    atexit.register(shutil.rmtree, path, ignore_errors=True)
+    return path
+
+
+def _rank_dir(path: str) -> str:
+    """``hydra.run.dir`` under torchrun: rank 0's run folder is the run's; every other process gets a scratch
+    folder of its own for Hydra's record and log, removed when it exits, so that only rank 0 writes into the run
+    folder (and no second folder appears when the processes start in different seconds)."""
+    if int(os.environ.get("WORLD_SIZE", "1")) > 1 and int(os.environ.get("RANK", "0")) > 0:
+        return _scratch_dir()
+    return path
+
+
 OmegaConf.register_new_resolver("drive.resume_or", _resume_or, replace=True)
 OmegaConf.register_new_resolver("drive.hydra_subdir", _hydra_subdir, replace=True)
+def _rank_subdir(subdir):
+    """``hydra.output_subdir`` under torchrun: Hydra's record of the run from rank 0 only (also when
+    ``hydra.run.dir`` is given on the command line, which every process then shares)."""
+    return subdir if int(os.environ.get("RANK", "0")) == 0 else None
+
+
+def _rank_log(path: str) -> str:
+    """Hydra's log file: rank 0's in the run folder; another process's in its scratch folder."""
+    return path if int(os.environ.get("RANK", "0")) == 0 else str(Path(_scratch_dir()) / Path(path).name)
+
+
+OmegaConf.register_new_resolver("drive.rank_dir", _rank_dir, replace=True)
+OmegaConf.register_new_resolver("drive.rank_subdir", _rank_subdir, replace=True)
+OmegaConf.register_new_resolver("drive.rank_log", _rank_log, replace=True)
 
 T = TypeVar("T")
 
@@ -78,6 +114,21 @@ def resume_overrides(cfg, overrides: list[str]) -> dict:
         value = OmegaConf.select(cfg, key)
         chosen[key] = OmegaConf.to_container(value) if isinstance(value, DictConfig) else value
     return chosen
+
+
+@contextmanager
+def process_group(device: str):
+    """Join torchrun's process group for the app's run (nothing without torchrun) and leave it afterwards;
+    yields the world and the run folder: rank 0's Hydra run folder, on every process."""
+    from hydra.core.hydra_config import HydraConfig
+
+    from ..training import distributed
+
+    here = distributed.init_from_env(device)
+    try:
+        yield here, Path(distributed.broadcast(str(HydraConfig.get().runtime.output_dir)))
+    finally:
+        distributed.shutdown()
 
 
 def run_learner(cfg, schema: type, resume, train, tensorboard=lambda config: True) -> float:

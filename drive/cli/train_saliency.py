@@ -1,4 +1,7 @@
-"""``drive-train-saliency``: pretrain a saliency network (Hydra app, ``configs/saliency.yaml``)."""
+"""``drive-train-saliency``: pretrain a saliency network (Hydra app, ``configs/saliency.yaml``).
+
+``torchrun --nproc-per-node N -m drive.cli.train_saliency ...`` runs it on N processes (DistributedDataParallel);
+``drive-train-saliency resume=RUN_DIR`` continues an interrupted run with its saved config."""
 
 from __future__ import annotations
 
@@ -11,9 +14,14 @@ from omegaconf import DictConfig
 from torch.utils.tensorboard import SummaryWriter
 
 from ..training.saliency import SaliencyTrainConfig, train_saliency
-from ._hydra import CONFIGS, register_schema, to_schema, user_errors
+from ..training.workspace import saved_config
+from ._hydra import CONFIGS, process_group, register_schema, resume_overrides, to_schema, user_errors
 
 register_schema("saliency_schema", SaliencyTrainConfig)
+
+
+#: What ``resume=RUN`` may change besides continuing: how long the run goes and what it keeps.
+RESUMABLE = ("epochs", "keep_checkpoints")
 
 
 def to_config(cfg) -> SaliencyTrainConfig:
@@ -21,13 +29,26 @@ def to_config(cfg) -> SaliencyTrainConfig:
     return to_schema(SaliencyTrainConfig, cfg)
 
 
+def resume_config(run_dir, overrides: dict | None = None) -> SaliencyTrainConfig:
+    """The config a pretraining run was started with, set to resume it, with ``overrides`` (keys from
+    :data:`RESUMABLE` only) applied."""
+    return saved_config(SaliencyTrainConfig, "saliency", run_dir, overrides, app="drive-train-saliency",
+                        allowed=RESUMABLE)
+
+
 @hydra.main(version_base="1.3", config_path=CONFIGS, config_name="saliency")
 def run(cfg: DictConfig) -> float:
     logging.getLogger("drive").setLevel(logging.INFO)
     config = to_config(cfg)
-    run_dir = Path(HydraConfig.get().runtime.output_dir)
-    with user_errors(), SummaryWriter(run_dir / "tb") as writer:
-        summary = train_saliency(config, run_dir, writer)
+    with user_errors(), process_group(config.device) as (here, run_dir):
+        if config.resume:
+            run_dir = Path(config.resume)
+            config = resume_config(run_dir, resume_overrides(cfg, HydraConfig.get().overrides.task))
+        if not here.main:  # rank 0 alone writes TensorBoard, checkpoints and metrics.json
+            train_saliency(config, run_dir)
+            return float("nan")
+        with SummaryWriter(run_dir / "tb") as writer:
+            summary = train_saliency(config, run_dir, writer)
     best = summary["best"]
     print(f"best epoch {best['epoch']}: val CC {best['val']['cc']:.3f}, SIM {best['val']['sim']:.3f}, "
           f"KLD {best['val']['kld']:.3f}")

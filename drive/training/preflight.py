@@ -215,18 +215,46 @@ def _reinforce_problems(cfg) -> list[str]:
     return []
 
 
-def check_saliency(cfg, prepare=None) -> None:
-    """Raise :class:`PreflightError` listing every problem of a ``drive-train-saliency`` config and its data."""
+def world_problems(world_size: int, batch_key: str, batch: int | None, clips: int | None, clips_key: str) -> list[str]:
+    """What keeps a run from splitting over ``world_size`` processes: a global batch (``batch_key``) that does not
+    divide among them, or fewer training clips (``clips``) than processes (a process would have none)."""
+    problems: list[str] = []
+    if world_size <= 1:
+        return problems
+    if batch is not None and batch % world_size:
+        problems.append(f"{batch_key}={batch} does not divide among {world_size} processes (torchrun's world "
+                        f"size); use a multiple of {world_size}")
+    if clips is not None and clips < world_size:
+        problems.append(f"{world_size} processes but the training split has {clips} clip(s) ({clips_key}): every "
+                        "process needs at least one; use fewer processes")
+    return problems
+
+
+def check_saliency(cfg, prepare=None, world_size: int = 1) -> None:
+    """Raise :class:`PreflightError` listing every problem of a ``drive-train-saliency`` config and its data
+    (``world_size``: the number of torchrun processes the run is split over)."""
     problems = device_problems(cfg.device)
     _choice(problems, "loss", cfg.loss, SALIENCY_LOSSES)
     _choice(problems, "prior_divisor", cfg.prior_divisor, PRIOR_DIVISORS)
     for key in ("epochs", "batch_frames", "keep_checkpoints"):
         _at_least(problems, key, getattr(cfg, key))
     _at_least(problems, "num_workers", cfg.num_workers, 0)
+    _at_least(problems, "clips_per_step", cfg.clips_per_step)
     problems += saliency_model_problems(cfg.saliency)
-    data = cfg.data
+    if world_size > 1:
+        problems += world_problems(world_size, "clips_per_step", cfg.clips_per_step or world_size, None, "")
+        if cfg.saliency.options.get("norm") == "batch":
+            problems.append("saliency.options.norm=batch: BatchNorm's statistics would be each process's own under "
+                            "torchrun; use norm=group (the default)")
+    data, before = cfg.data, len(problems)
     _with_data(problems, data, prepare, {"train": data.train_split, "validation": data.val_split,
                                          "test": data.test_split})
+    if world_size > 1 and len(problems) == before and Path(data.root).exists():  # the splits read
+        from .saliency import open_split
+
+        clips = len(open_split(data, data.train_split, train=True))
+        clips = min(clips, cfg.max_train_clips or clips)
+        problems += world_problems(world_size, "clips_per_step", None, clips, "max_train_clips or the split")
     if problems:
         raise PreflightError(problems)
 

@@ -4,6 +4,14 @@ Frames come clip by clip (shuffled), in minibatches of ``batch_frames`` frames o
 dataset's saliency (or focus) maps resized to the network's output (1/8 of the frame). Each epoch ends with a
 validation pass scored by SIM, CC, KLD and, where the clips have fixation points, NSS and AUC-Judd, all at the
 output resolution. Checkpoints keep the last K epochs plus the best one by validation CC.
+
+Under ``torchrun`` (more than one process) the network is wrapped in DistributedDataParallel and a step takes
+minibatches from ``clips_per_step`` clips at once (one per process by default): a DistributedSampler deals each
+epoch's shuffled clips to the processes, every process plays its share of each group of clips, and the step's
+loss is the mean over every frame of the group's minibatches, as one process would compute it over the same
+global batch (:func:`_group_steps`). Validation and test are sharded over the processes and scored on rank 0 over
+every clip in the split's order, the same numbers one process reports; rank 0 alone writes checkpoints,
+TensorBoard and ``metrics.json``.
 """
 
 from __future__ import annotations
@@ -19,16 +27,19 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 from torch.utils.data import DataLoader
+from torch.utils.data.distributed import DistributedSampler
 from tqdm import tqdm
 
 from ..data import open_dataset
 from ..data.synthetic.pipeline import ensure_synthetic
 from ..data.video import atomic_write_text
 from ..evaluation.saliency import fixation_map_from_points, saliency_scores
-from ..seeding import restore_rng_states, rng_states, seed_everything
+from ..seeding import derive_rng, restore_rng_states, rng_states, seed_everything
 from ..vision.saliency import build_saliency_model, kld_cc_loss, load_saliency_checkpoint, mlnet_loss
+from . import distributed
 from .checkpoints import CheckpointError, code_version, keep_last, load_checkpoint, save_checkpoint
 from .preflight import check_saliency
+from .workspace import RUN_CONFIG
 
 log = logging.getLogger("drive.training.saliency")
 
@@ -95,12 +106,18 @@ class SaliencyTrainConfig:
     max_val_clips: int | None = None
     num_workers: int = 0
     keep_checkpoints: int = 3
+    clips_per_step: int | None = None
+    """Clips whose minibatches make one optimisation step; None: one per process (1 without torchrun, which is
+    the classic loop: one clip's ``batch_frames`` frames per step). With several, each clip of a group gives
+    ``batch_frames`` frames (fewer once it runs out) to every step of the group and the step's loss is the mean
+    over all of them; under torchrun it must be a multiple of the number of processes."""
+    resume: str | None = None
+    """A run folder to continue after its newest intact epoch checkpoint, with its saved config."""
 
 
 def resolve_device(name: str) -> torch.device:
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(name)
+    """"auto" (CUDA when available), "cpu" or "cuda[:N]"; under torchrun a bare "cuda" is the process's own GPU."""
+    return distributed.device_for(name)
 
 
 def ensure_data(cfg: DataConfig) -> None:
@@ -164,24 +181,34 @@ def _loader(dataset, limit: int | None, workers: int, shuffle: bool, seed: int):
 
 @torch.no_grad()
 def evaluate(cfg: SaliencyTrainConfig, model, dataset, device, limit: int | None = None) -> dict:
-    """Validation loss and saliency metrics over the clips of ``dataset`` (mean over frames and over videos)."""
+    """Validation loss and saliency metrics over the clips of ``dataset`` (mean over frames and over videos).
+
+    Under torchrun each process predicts every W-th clip; rank 0 gathers the maps and scores them all in the
+    split's order (so the numbers are those of one process: nothing is counted twice or left out), and every
+    process returns them."""
     model.eval()
-    preds, gts, fixation_maps, ids, losses = [], [], [], [], []
-    for clip in _loader(dataset, limit, cfg.num_workers, False, cfg.seed):
+    here = distributed.world()
+    indices = list(range(len(dataset)))[: limit or None]
+    mine = torch.utils.data.Subset(dataset, indices[here.rank::here.size])
+    played = []
+    for position, clip in enumerate(_loader(mine, None, cfg.num_workers, False, cfg.seed)):
         images, maps, fixations = clip_targets(clip, _out_size(model, clip))
         pred = torch.cat([model(images[i:i + cfg.batch_frames].to(device))[0].cpu()
                           for i in range(0, len(images), cfg.batch_frames)])
-        losses.append(float(saliency_loss(cfg, model, pred, maps)))
-        preds.append(pred[:, 0].numpy())
-        gts.append(maps[:, 0].numpy())
-        fixation_maps.append(fixations)
-        ids += [clip.video_id] * len(pred)
-    has_fixations = any(f.any() for f in fixation_maps)
-    scores = saliency_scores(np.concatenate(preds), np.concatenate(gts),
-                             np.concatenate(fixation_maps) if has_fixations else None, np.array(ids))
-    scores["loss"] = float(np.mean(losses))
-    scores["clips"] = len(losses)
-    return scores
+        played.append((here.rank + position * here.size, float(saliency_loss(cfg, model, pred, maps)),
+                       pred[:, 0].numpy(), maps[:, 0].numpy(), fixations, clip.video_id))
+    gathered = distributed.gather_to_main(played)
+    scores = None
+    if here.main:
+        played = sorted((p for part in gathered for p in part), key=lambda p: p[0])
+        _, losses, preds, gts, fixation_maps, ids = zip(*played, strict=True)
+        has_fixations = any(f.any() for f in fixation_maps)
+        scores = saliency_scores(np.concatenate(preds), np.concatenate(gts),
+                                 np.concatenate(fixation_maps) if has_fixations else None,
+                                 np.array([i for i, p in zip(ids, preds, strict=True) for _ in range(len(p))]))
+        scores["loss"] = float(np.mean(losses))
+        scores["clips"] = len(losses)
+    return distributed.broadcast(scores)
 
 
 def _out_size(model, clip) -> tuple[int, int]:
@@ -232,9 +259,20 @@ def train_saliency(cfg: SaliencyTrainConfig, run_dir: str | Path, writer=None, r
     False skips the config and data checks, for a caller that has made them (drive-train's pretraining stage).
     """
     run_dir = Path(run_dir)
+    here = distributed.world()
+    resume = resume or bool(cfg.resume)
     seed_everything(cfg.seed, cfg.deterministic)
     if preflight:  # drive-train's own preflight has checked its pretraining stage already
-        check_saliency(cfg, prepare=ensure_data)
+        # Rank 0 checks first (and may generate the synthetic data); the others then check what it prepared.
+        if not here.main:
+            distributed.barrier()
+        check_saliency(cfg, prepare=ensure_data if here.main else None, world_size=here.size)
+        if here.main:
+            distributed.barrier()
+    group = cfg.clips_per_step or here.size
+    writer = writer if here.main else None
+    if here.main and not resume:
+        atomic_write_text(run_dir / RUN_CONFIG, json.dumps(asdict(cfg), indent=2))
     device = resolve_device(cfg.device)
     train_set = open_split(cfg.data, cfg.data.train_split, train=True)
     val_set = open_split(cfg.data, cfg.data.val_split)
@@ -256,27 +294,24 @@ def train_saliency(cfg: SaliencyTrainConfig, run_dir: str | Path, writer=None, r
         best = max(history, key=lambda r: r["val"]["cc"])  # the first of equals, as the loop keeps it
         restore_rng_states(saved["rng"])
         log.info("saliency pretraining: resuming %s after epoch %d", run_dir, saved["epoch"])
-    for epoch in tqdm(range(first_epoch, cfg.epochs + 1), desc="epochs", unit="epoch"):
+    net, idle = _wrap(model, device, here), {}
+    for epoch in tqdm(range(first_epoch, cfg.epochs + 1), desc="epochs", unit="epoch", disable=not here.main):
         model.train()
         epoch_losses = []
-        clips = _loader(train_set, cfg.max_train_clips, cfg.num_workers, True, cfg.seed + epoch)
-        for clip in tqdm(clips, desc=f"epoch {epoch}", unit="clip", leave=False):
-            images, maps, _ = clip_targets(clip, _out_size(model, clip))
-            order = torch.randperm(len(images))
-            for i in range(0, len(order), cfg.batch_frames):
-                batch = order[i:i + cfg.batch_frames]
-                pred, _ = model(images[batch].to(device))
-                loss = saliency_loss(cfg, model, pred, maps[batch].to(device))
-                if not math.isfinite(loss.item()):
-                    raise FloatingPointError(f"epoch {epoch}, step {step}: the saliency loss is {loss.item()}; "
-                                             f"the last good checkpoint is in {ckpt_dir}")
-                optimizer.zero_grad(set_to_none=True)
-                loss.backward()
-                optimizer.step()
-                epoch_losses.append(loss.item())
-                if writer is not None:
-                    writer.add_scalar("loss/train", loss.item(), step)
-                step += 1
+        if group == 1:
+            steps = _clip_steps(cfg, _loader(train_set, cfg.max_train_clips, cfg.num_workers, True, cfg.seed + epoch),
+                                model, epoch, here)
+        else:
+            steps = _group_steps(cfg, train_set, model, epoch, group, here)
+        for batches, total in steps:
+            loss = _step(cfg, model, net, optimizer, batches, total, device, here, idle)
+            if not math.isfinite(loss):
+                raise FloatingPointError(f"epoch {epoch}, step {step}: the saliency loss is {loss}; "
+                                         f"the last good checkpoint is in {ckpt_dir}")
+            epoch_losses.append(loss)
+            if writer is not None:
+                writer.add_scalar("loss/train", loss, step)
+            step += 1
         val = evaluate(cfg, model, val_set, device, cfg.max_val_clips)
         record = {"epoch": epoch, "train_loss": float(np.mean(epoch_losses)), "val": val}
         history.append(record)
@@ -287,15 +322,18 @@ def train_saliency(cfg: SaliencyTrainConfig, run_dir: str | Path, writer=None, r
             for key in ("sim", "cc", "kld", "nss", "auc_judd"):
                 if val.get(key) is not None:
                     writer.add_scalar(f"val/{key}", val[key], epoch)
-        payload = _payload(cfg, model, optimizer, epoch, record, history, step)
-        if improved:  # best.pt first: a kill between the two writes then loses nothing a resume needs
-            save_checkpoint(ckpt_dir / "best.pt", payload)
-        save_checkpoint(ckpt_dir / f"saliency_epoch_{epoch:03d}.pt", payload)
-        keep_last(ckpt_dir, r"saliency_epoch_(\d+)\.pt", cfg.keep_checkpoints)
+        if here.main:
+            payload = _payload(cfg, model, optimizer, epoch, record, history, step)
+            payload["world_size"] = here.size
+            if improved:  # best.pt first: a kill between the two writes then loses nothing a resume needs
+                save_checkpoint(ckpt_dir / "best.pt", payload)
+            save_checkpoint(ckpt_dir / f"saliency_epoch_{epoch:03d}.pt", payload)
+            keep_last(ckpt_dir, r"saliency_epoch_(\d+)\.pt", cfg.keep_checkpoints)
         log.info("epoch %d: train loss %.4f, val loss %.4f, CC %.3f, SIM %.3f, KLD %.3f", epoch,
                  record["train_loss"], val["loss"], val["cc"], val["sim"], val["kld"])
     summary = {"best_epoch": best["epoch"], "best": best, "history": history,
                "best_checkpoint": str(ckpt_dir / "best.pt"), "code_version": code_version()}
+    distributed.barrier()  # every process reads the best checkpoint rank 0 wrote
     if cfg.data.test_split:
         # The held-out test split, scored once with the checkpoint chosen on validation.
         best_model = load_saliency_checkpoint(ckpt_dir / "best.pt").to(device)
@@ -304,6 +342,93 @@ def train_saliency(cfg: SaliencyTrainConfig, run_dir: str | Path, writer=None, r
             for key in ("sim", "cc", "kld", "nss", "auc_judd"):
                 if summary["test"].get(key) is not None:
                     writer.add_scalar(f"test/{key}", summary["test"][key], best["epoch"])
-    atomic_write_text(run_dir / "metrics.json", json.dumps(summary, indent=2))
+    if here.main:
+        atomic_write_text(run_dir / "metrics.json", json.dumps(summary, indent=2))
     return summary
+
+
+def _wrap(model: torch.nn.Module, device: torch.device, here: distributed.World) -> torch.nn.Module:
+    """The module the training steps call: the model itself in one process, DistributedDataParallel over it
+    under torchrun (which averages the gradients over the processes in the backward pass)."""
+    if not here.distributed:
+        return model
+    from torch.nn.parallel import DistributedDataParallel
+
+    return DistributedDataParallel(model, device_ids=[device] if device.type == "cuda" else None)
+
+
+def _clip_steps(cfg: SaliencyTrainConfig, clips, model, epoch: int, here: distributed.World):
+    """The classic loop's steps: each clip in turn, its frames shuffled (from the global stream), in minibatches
+    of ``batch_frames``; yields ([(images, maps)], frames in the step)."""
+    for clip in tqdm(clips, desc=f"epoch {epoch}", unit="clip", leave=False, disable=not here.main):
+        images, maps, _ = clip_targets(clip, _out_size(model, clip))
+        order = torch.randperm(len(images))
+        for i in range(0, len(order), cfg.batch_frames):
+            batch = order[i:i + cfg.batch_frames]
+            yield [(images[batch], maps[batch])], len(batch)
+
+
+def _group_steps(cfg: SaliencyTrainConfig, dataset, model, epoch: int, group: int, here: distributed.World):
+    """Steps over groups of ``group`` clips, this process's share of each (``group / world size`` clips).
+
+    The epoch's order is a DistributedSampler's permutation (seeded by ``seed`` and the epoch): rank r plays the
+    clips at positions r, r + W, ... of it, so the clips of group g are positions g * group ... (g + 1) * group - 1
+    whatever the number of processes. Each clip's frames are shuffled by a generator of its own (seed, epoch,
+    clip), so the minibatches do not depend on which process plays the clip. Step j of a group takes the j-th
+    minibatch of every clip that has one; the sampler's padding (positions past the last clip) plays nothing, so
+    no clip counts twice. Yields ([(images, maps)] of this process, frames in the step over all processes)."""
+    subset = torch.utils.data.Subset(dataset, list(range(len(dataset)))[: cfg.max_train_clips or None])
+    sampler = DistributedSampler(subset, num_replicas=here.size, rank=here.rank, shuffle=True, seed=cfg.seed)
+    sampler.set_epoch(epoch)
+    dealt, count, share = list(sampler), len(subset), group // here.size
+    groups = math.ceil(count / group)
+    plan = [(g, dealt[s]) for g in range(groups) for s in range(g * share, (g + 1) * share)
+            if s < len(dealt) and here.rank + s * here.size < count]
+    clips = iter(_loader(torch.utils.data.Subset(subset, [index for _, index in plan]), None, cfg.num_workers,
+                         False, cfg.seed))
+    planned = iter(plan)
+    pending = next(planned, None)
+    for g in tqdm(range(groups), desc=f"epoch {epoch}", unit="group", leave=False, disable=not here.main):
+        chunks = []  # per clip of this process: its minibatches
+        while pending is not None and pending[0] == g:
+            clip, index = next(clips), pending[1]
+            images, maps, _ = clip_targets(clip, _out_size(model, clip))
+            seed = int(derive_rng(cfg.seed, "saliency-frames", epoch, index).integers(2**62))
+            order = torch.randperm(len(images), generator=torch.Generator().manual_seed(seed))
+            chunks.append([(images[b], maps[b]) for b in order.split(cfg.batch_frames)])
+            pending = next(planned, None)
+        for j in range(distributed.all_max(max((len(c) for c in chunks), default=0))):
+            batches = [c[j] for c in chunks if j < len(c)]
+            total = int(distributed.all_sum([sum(len(b[0]) for b in batches)], dtype=torch.int64)[0])
+            yield batches, total
+
+
+def _step(cfg: SaliencyTrainConfig, model, net, optimizer, batches, total: int, device,
+          here: distributed.World, idle: dict) -> float:
+    """One optimisation step over this process's ``batches`` of a step of ``total`` frames; returns the step's
+    loss over all processes. Each minibatch weighs its share of the frames, so the loss is the mean over every
+    frame of the step (the mean of a per-batch loss, for the MLNet loss's prior term) however the frames are
+    dealt; DistributedDataParallel averages over the W processes, hence the factor W. A process with nothing
+    in this step (its clips have run out) still joins the gradient average, with a zero-weighted frame (``idle``
+    keeps one from its last minibatch)."""
+    if batches:
+        idle["frame"] = batches[0][0][:1], batches[0][1][:1]
+        images = torch.cat([b[0] for b in batches]).to(device)
+    else:
+        images = idle["frame"][0].to(device)
+    pred, _ = net(images)
+    if len(batches) == 1 and len(batches[0][0]) == total:  # the whole step is one minibatch (one process)
+        loss = saliency_loss(cfg, model, pred, batches[0][1].to(device))
+    elif batches:
+        loss, first = 0, 0
+        for part_images, part_maps in batches:
+            n = len(part_images)
+            loss = loss + (n / total) * saliency_loss(cfg, model, pred[first:first + n], part_maps.to(device))
+            first += n
+    else:
+        loss = 0.0 * saliency_loss(cfg, model, pred, idle["frame"][1].to(device))
+    optimizer.zero_grad(set_to_none=True)
+    (loss * here.size if here.distributed else loss).backward()
+    optimizer.step()
+    return float(distributed.all_sum([loss.item()])[0]) if here.distributed else loss.item()
 

@@ -234,21 +234,23 @@ def _check_run_folder(run_dir: Path, kind: str, app: str) -> None:
                               f"checkpoints/{kind}_epoch_*.pt)"])
 
 
-def saved_config(schema: type, kind: str, run_dir: str | Path, overrides: dict | None = None, app: str = "the"):
+def saved_config(schema: type, kind: str, run_dir: str | Path, overrides: dict | None = None, app: str = "the",
+                 allowed: tuple[str, ...] = RESUMABLE):
     """The resolved config (of ``schema``) a run was started with, from its newest intact epoch checkpoint or,
     before its first epoch ended, from its ``config.json``; set to resume it, with ``overrides`` (dotted key ->
-    value, keys from :data:`RESUMABLE` only) applied. Raises ``PreflightError`` for any other key."""
+    value, keys from ``allowed``, by default :data:`RESUMABLE`, only) applied. Raises ``PreflightError`` for any
+    other key."""
     from omegaconf import OmegaConf
 
     from .preflight import PreflightError
 
     run_dir = Path(run_dir)
     _check_run_folder(run_dir, kind, app)
-    refused = sorted(k for k in (overrides or {}) if k not in RESUMABLE)
+    refused = sorted(k for k in (overrides or {}) if k not in allowed)
     if refused:
         raise PreflightError([f"resume continues {run_dir} with its saved config; these overrides would change "
                               f"what it computes and are refused: {', '.join(refused)} (allowed with resume: "
-                              f"{', '.join(RESUMABLE)})"])
+                              f"{', '.join(allowed)})"])
     found = latest_epoch_checkpoint(run_dir, kind)
     saved = found[1]["config"] if found else json.loads((run_dir / RUN_CONFIG).read_text())
     node = OmegaConf.merge(OmegaConf.structured(schema), saved)

@@ -1,0 +1,184 @@
+"""The process-group helpers every distributed path uses (``torch.distributed`` under ``torchrun``), in one place.
+
+A run is distributed when ``torchrun`` (or ``srun`` with its variables set) starts it with ``WORLD_SIZE`` > 1:
+:func:`init_from_env` then joins the process group (NCCL on CUDA, gloo on CPU) and every helper here acts over
+it. Without those variables, or with ``WORLD_SIZE=1``, nothing is initialised, :func:`world` is rank 0 of 1 and
+every helper is the identity, so the single-process path runs exactly as it always has.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from dataclasses import dataclass
+
+import torch
+import torch.distributed as dist
+
+ENV_VARS = ("RANK", "WORLD_SIZE", "LOCAL_RANK", "MASTER_ADDR", "MASTER_PORT")
+
+
+@dataclass(frozen=True)
+class World:
+    """This process's place in the run: ``rank`` of ``size`` processes, ``local_rank`` on its machine."""
+
+    rank: int = 0
+    size: int = 1
+    local_rank: int = 0
+
+    @property
+    def main(self) -> bool:
+        """Rank 0: the only process that writes checkpoints, TensorBoard and result files."""
+        return self.rank == 0
+
+    @property
+    def distributed(self) -> bool:
+        return self.size > 1
+
+
+def env_world() -> World:
+    """The world ``torchrun`` describes in the environment (rank 0 of 1 when it is not there)."""
+    size = int(os.environ.get("WORLD_SIZE", "1"))
+    if size <= 1:
+        return World()
+    return World(int(os.environ.get("RANK", "0")), size, int(os.environ.get("LOCAL_RANK", "0")))
+
+
+def world() -> World:
+    """The world of the initialised process group, else rank 0 of 1."""
+    if dist.is_available() and dist.is_initialized():
+        return World(dist.get_rank(), dist.get_world_size(), int(os.environ.get("LOCAL_RANK", "0")))
+    return World()
+
+
+def backend_for(device: str) -> str:
+    """NCCL for CUDA devices, gloo for the CPU."""
+    return "nccl" if device_for(device).type == "cuda" else "gloo"
+
+
+def device_for(name: str) -> torch.device:
+    """The device a rank uses for ``name`` ("auto", "cpu", "cuda[:N]"): under torchrun a bare CUDA device is
+    the rank's own GPU, ``cuda:LOCAL_RANK``."""
+    if name == "auto":
+        name = "cuda" if torch.cuda.is_available() else "cpu"
+    device = torch.device(name)
+    here = env_world()
+    if device.type == "cuda" and device.index is None and here.distributed:
+        device = torch.device("cuda", here.local_rank)
+    return device
+
+
+def init_from_env(device: str = "auto") -> World:
+    """Join the process group ``torchrun`` set up, when there is one of more than one process; idempotent."""
+    here = env_world()
+    if not here.distributed or dist.is_initialized():
+        return world()
+    target = device_for(device)
+    if target.type == "cuda":
+        torch.cuda.set_device(target)
+    dist.init_process_group(backend_for(device), rank=here.rank, world_size=here.size)
+    return world()
+
+
+def shutdown() -> None:
+    """Leave the process group (after the last collective call)."""
+    if dist.is_available() and dist.is_initialized():
+        dist.destroy_process_group()
+
+
+def _collective_device() -> torch.device:
+    # NCCL reduces CUDA tensors only; gloo CPU ones.
+    if dist.get_backend() == "nccl":
+        return torch.device("cuda", torch.cuda.current_device())
+    return torch.device("cpu")
+
+
+def all_sum(values: list[float] | list[int], dtype=torch.float64) -> list:
+    """Element-wise sums of ``values`` over the ranks (float64 for floats, exact for integer counts)."""
+    if not world().distributed:
+        return list(values)
+    tensor = torch.tensor(values, dtype=dtype, device=_collective_device())
+    dist.all_reduce(tensor, op=dist.ReduceOp.SUM)
+    return tensor.cpu().tolist()
+
+
+def all_max(value: int) -> int:
+    """The largest ``value`` over the ranks."""
+    if not world().distributed:
+        return value
+    tensor = torch.tensor([value], dtype=torch.int64, device=_collective_device())
+    dist.all_reduce(tensor, op=dist.ReduceOp.MAX)
+    return int(tensor.item())
+
+
+def gather_to_main(obj):
+    """Every rank's ``obj`` as a list in rank order on rank 0 (None elsewhere); ``[obj]`` in one process."""
+    here = world()
+    if not here.distributed:
+        return [obj]
+    out = [None] * here.size if here.main else None
+    dist.gather_object(obj, out, dst=0)
+    return out
+
+
+def all_gather(obj) -> list:
+    """Every rank's ``obj`` as a list in rank order, on every rank."""
+    here = world()
+    if not here.distributed:
+        return [obj]
+    out = [None] * here.size
+    dist.all_gather_object(out, obj)
+    return out
+
+
+def broadcast(obj):
+    """Rank 0's ``obj`` on every rank."""
+    if not world().distributed:
+        return obj
+    box = [obj]
+    dist.broadcast_object_list(box, src=0)
+    return box[0]
+
+
+def barrier() -> None:
+    if world().distributed:
+        dist.barrier()
+
+
+def average_gradients(parameters) -> None:
+    """Replace each parameter's gradient by its mean over the ranks (one flat all-reduce; a parameter without a
+    gradient on every rank contributes zeros, so all ranks step the same parameters)."""
+    here = world()
+    if not here.distributed:
+        return
+    params = [p for p in parameters if p.requires_grad]
+    for p in params:
+        if p.grad is None:
+            p.grad = torch.zeros_like(p)
+    flat = torch.cat([p.grad.reshape(-1) for p in params])
+    device = _collective_device()
+    flat = flat.to(device)
+    dist.all_reduce(flat, op=dist.ReduceOp.SUM)
+    flat /= here.size
+    offset = 0
+    for p in params:
+        n = p.numel()
+        p.grad.copy_(flat[offset:offset + n].view_as(p.grad).to(p.grad.device))
+        offset += n
+
+
+def checksum(tensors) -> str:
+    """A digest of the exact bytes of ``tensors`` (parameters, buffers), to compare replicas across ranks."""
+    digest = hashlib.sha1()
+    for tensor in tensors:
+        digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+    return digest.hexdigest()
+
+
+def assert_replicas_equal(tensors, what: str = "parameters") -> str:
+    """Raise unless every rank holds bit-identical ``tensors``; returns their checksum."""
+    mine = checksum(tensors)
+    sums = all_gather(mine)
+    if len(set(sums)) != 1:
+        raise RuntimeError(f"the ranks' {what} differ: checksums {sums}")
+    return mine

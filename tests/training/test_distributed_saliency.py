@@ -1,0 +1,106 @@
+"""Saliency pretraining on two gloo processes (torchrun, CPU): the model one process trains over the same global
+batches, a killed run that resumes, and the config faults reported before any compute."""
+
+import json
+import signal
+import subprocess
+import time
+
+import pytest
+import torch
+
+from drive.training.checkpoints import load_checkpoint
+from drive.training.preflight import PreflightError, check_saliency
+from drive.training.saliency import DataConfig, SaliencyTrainConfig, train_saliency
+
+from .torchrun import ROOT, torchrun, torchrun_command, torchrun_env
+
+EPOCHS = 5
+# Measured on a 2-core CPU: after 3 epochs (6 steps) the parameters differ by at most 2.7e-5 and Adam's first
+# moment (the running gradient) by 7.6e-6 of its largest value: the float32 rounding of convolutions over a batch
+# of 2 clips in one process against 1 clip in each of two (4e-5 of a single gradient), which Adam carries on.
+PARAMETERS, GRADIENTS = 1e-4, 1e-4
+
+
+def config(root, **overrides) -> SaliencyTrainConfig:
+    cfg = SaliencyTrainConfig(data=DataConfig(root=str(root), frame_interval=3, synthetic_preset=None),
+                              epochs=EPOCHS, batch_frames=16, lr=3e-3, max_train_clips=3, clips_per_step=2,
+                              keep_checkpoints=EPOCHS, device="cpu")
+    for key, value in overrides.items():
+        setattr(cfg, key, value)
+    return cfg
+
+
+def overrides(root, run) -> list[str]:
+    # 3 clips of 10 frames in groups of 2, a minibatch each: per epoch a step over two clips, one per process,
+    # and a step over one, where rank 1 has nothing to play (uneven shards)
+    return [f"data.root={root}", "data.frame_interval=3", "data.synthetic_preset=null", f"epochs={EPOCHS}",
+            "batch_frames=16", "lr=3e-3", "max_train_clips=3", f"keep_checkpoints={EPOCHS}", "device=cpu",
+            f"hydra.run.dir={run}"]
+
+
+def max_abs_difference(a: dict, b: dict) -> float:
+    """The largest absolute difference between two state dicts' tensors."""
+    assert a.keys() == b.keys()
+    return max(float((a[k].double() - b[k].double()).abs().max()) for k in a)
+
+
+def max_gradient_difference(a: dict, b: dict) -> float:
+    """The largest difference between two Adam states' first moments, relative to each tensor's largest value."""
+    a, b = a["state"], b["state"]
+    return max(float((a[i]["exp_avg"] - b[i]["exp_avg"]).abs().max() / a[i]["exp_avg"].abs().max()) for i in a)
+
+
+def test_two_processes_train_what_one_does_and_a_killed_run_resumes(tiny_root, tmp_path):
+    one = train_saliency(config(tiny_root), tmp_path / "one")  # one process, two clips per step
+    run = tmp_path / "two"
+    with open(tmp_path / "killed.log", "w") as out:
+        proc = subprocess.Popen(torchrun_command("drive.cli.train_saliency", overrides(tiny_root, run)),
+                                env=torchrun_env(), cwd=ROOT, stdout=out, stderr=subprocess.STDOUT)
+        first = run / "checkpoints" / "saliency_epoch_001.pt"
+        deadline = time.monotonic() + 180
+        while not first.exists() and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGTERM)  # torchrun stops its processes, as a scheduler's preemption would
+        proc.wait(timeout=60)
+    assert first.exists() and not (run / "metrics.json").exists(), (tmp_path / "killed.log").read_text()[-3000:]
+    done = torchrun("drive.cli.train_saliency", [f"resume={run}", "hydra.run.dir=" + str(run)])
+    assert "resuming" in done.stdout + done.stderr
+    for epoch in range(1, EPOCHS + 1):
+        mine = load_checkpoint(run / "checkpoints" / f"saliency_epoch_{epoch:03d}.pt")
+        theirs = load_checkpoint(tmp_path / "one" / "checkpoints" / f"saliency_epoch_{epoch:03d}.pt")
+        assert max_abs_difference(mine["state_dict"], theirs["state_dict"]) < PARAMETERS, epoch
+        assert max_gradient_difference(mine["optimizer"], theirs["optimizer"]) < GRADIENTS, epoch
+        assert mine["world_size"] == 2 and theirs["world_size"] == 1 and mine["step"] == theirs["step"] == 2 * epoch
+    metrics = json.loads((run / "metrics.json").read_text())
+    for ours, reference in zip(metrics["history"], one["history"], strict=True):
+        # validation is scored over every clip: rank 0's shard alone would count 1 clip, not 2
+        assert ours["val"]["clips"] == reference["val"]["clips"] == 2
+        assert ours["val"]["n_frames"] == reference["val"]["n_frames"]
+        assert ours["val"]["cc"] == pytest.approx(reference["val"]["cc"], abs=1e-5)
+        assert ours["train_loss"] == pytest.approx(reference["train_loss"], rel=1e-5)
+    assert metrics["test"]["clips"] == 4 and metrics["test"]["cc"] == pytest.approx(one["test"]["cc"], abs=1e-5)
+    # rank 0 alone wrote into the run folder: one log, one config, one Hydra record per launch
+    assert sorted(p.name for p in run.iterdir()) == [".hydra", "checkpoints", "config.json", "metrics.json", "tb",
+                                                      "train_saliency.log"]
+    assert len(list((run / "tb").iterdir())) == 2  # one event file per launch, rank 0's
+
+
+def test_a_run_that_cannot_split_over_the_processes_fails_before_any_compute(tiny_root):
+    with pytest.raises(PreflightError) as err:
+        check_saliency(config(tiny_root, clips_per_step=3, max_train_clips=1), world_size=2)
+    assert "clips_per_step=3 does not divide among 2 processes" in str(err.value)
+    assert "2 processes but the training split has 1 clip(s)" in str(err.value)
+    with pytest.raises(PreflightError, match="norm=batch"):
+        check_saliency(config(tiny_root, saliency=type(config(tiny_root).saliency)(options={"norm": "batch"})),
+                       world_size=2)
+    check_saliency(config(tiny_root), world_size=2)  # the test's run is sound
+    check_saliency(config(tiny_root, clips_per_step=None), world_size=2)  # one clip per process
+
+
+def test_one_clip_per_step_draws_what_it_always_has(tiny_root, tmp_path):
+    """clips_per_step=1 is the classic loop (frame orders from the global stream), not a group of one."""
+    a = train_saliency(config(tiny_root, epochs=1, clips_per_step=1, data=config(tiny_root).data), tmp_path / "a")
+    torch.manual_seed(0)
+    b = train_saliency(config(tiny_root, epochs=1, clips_per_step=None), tmp_path / "b")
+    assert a["history"][0]["train_loss"] == b["history"][0]["train_loss"]
