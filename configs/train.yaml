@@ -42,8 +42,12 @@ train:
 
 hydra:
   run:   # a resumed run (resume=RUN_DIR) logs into RUN_DIR; Hydra's record of it goes to RUN_DIR/.hydra/resume_<time>
-    dir: ${drive.resume_or:${resume},outputs/train/${now:%Y-%m-%d_%H-%M-%S}}
-  output_subdir: ${drive.hydra_subdir:${resume},${now:%Y-%m-%d_%H-%M-%S}}
+    dir: ${drive.rank_dir:${drive.resume_or:${resume},outputs/train/${now:%Y-%m-%d_%H-%M-%S}}}
+  output_subdir: ${drive.rank_subdir:${drive.hydra_subdir:${resume},${now:%Y-%m-%d_%H-%M-%S}}}
+  job_logging:   # under torchrun only rank 0 writes into the run folder
+    handlers:
+      file:
+        filename: ${drive.rank_log:${hydra.runtime.output_dir}/${hydra.job.name}.log}
   sweep:
     dir: multirun/train/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.num}   # runs are grouped by their overrides (.hydra/overrides.yaml), not by folder name

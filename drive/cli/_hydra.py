@@ -142,16 +142,17 @@ def run_learner(cfg, schema: type, resume, train, tensorboard=lambda config: Tru
 
     logging.getLogger("drive").setLevel(logging.INFO)
     config = to_schema(schema, cfg)
-    run_dir = Path(HydraConfig.get().runtime.output_dir)
-    with user_errors():
+    with user_errors(), process_group(config.device) as (here, run_dir):
         if config.resume:  # continue an interrupted run in its own folder, with its own saved config
             run_dir = Path(config.resume)
             config = resume(run_dir, resume_overrides(cfg, HydraConfig.get().overrides.task))
-        if tensorboard(config):
+        if tensorboard(config) and here.main:  # under torchrun rank 0 alone logs and writes
             with SummaryWriter(run_dir / "tb") as writer:
                 summary = train(config, run_dir, writer)
         else:
             summary = train(config, run_dir)
+    if not here.main:
+        return float("nan")
     print((run_dir / "results.md").read_text())
     print(f"results: {run_dir / 'results.json'}; checkpoints: {run_dir / 'checkpoints'}")
     value = summary["val"].get(config.train.select_metric)

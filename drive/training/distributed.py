@@ -146,15 +146,15 @@ def barrier() -> None:
 
 
 def average_gradients(parameters) -> None:
-    """Replace each parameter's gradient by its mean over the ranks (one flat all-reduce; a parameter without a
-    gradient on every rank contributes zeros, so all ranks step the same parameters)."""
+    """Replace each parameter's gradient by its mean over the ranks, in one flat all-reduce. Parameters without
+    a gradient are left without one (an optimizer skips them): the same code runs on every rank, so they are
+    the same parameters everywhere."""
     here = world()
     if not here.distributed:
         return
-    params = [p for p in parameters if p.requires_grad]
-    for p in params:
-        if p.grad is None:
-            p.grad = torch.zeros_like(p)
+    params = [p for p in parameters if p.grad is not None]
+    if not params:
+        return
     flat = torch.cat([p.grad.reshape(-1) for p in params])
     device = _collective_device()
     flat = flat.to(device)

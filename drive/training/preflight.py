@@ -156,9 +156,10 @@ def _with_data(problems: list[str], data, prepare, roles: dict, need_both_classe
     problems += data_problems(data, roles, need_both_classes)
 
 
-def check_train(cfg, prepare=None) -> None:
+def check_train(cfg, prepare=None, world_size: int = 1) -> None:
     """Raise :class:`PreflightError` listing every problem of a ``drive-train`` config and its data.
-    ``prepare(cfg.data)`` may create the data (see :func:`_with_data`)."""
+    ``prepare(cfg.data)`` may create the data (see :func:`_with_data`); ``world_size``: the number of torchrun
+    processes the run is split over."""
     from .algo import ALGOS, SB3_CLASSES
 
     problems = device_problems(cfg.device)
@@ -182,9 +183,24 @@ def check_train(cfg, prepare=None) -> None:
     if not cfg.saliency.checkpoint:
         _choice(problems, "pretrain.loss", cfg.pretrain.loss, SALIENCY_LOSSES)
         _at_least(problems, "pretrain.epochs", cfg.pretrain.epochs)
-    data = cfg.data
+    if world_size > 1:
+        if cfg.algo.name != "sac_drive" or cfg.agent.variant == "reinforce":
+            problems.append(f"algo.name={cfg.algo.name}, agent.variant={cfg.agent.variant} runs on one process; "
+                            "under torchrun drive-train trains algo=sac_drive with a SAC variant (no REINFORCE)")
+        problems += world_problems(world_size, "train.env_batch", loop.env_batch, None, "")
+        problems += world_problems(world_size, "agent.batch_size", cfg.agent.batch_size, None, "")
+    data, before = cfg.data, len(problems)
     _with_data(problems, data, prepare, {"train": data.train_split, "validation": data.val_split,
                                          "test": data.test_split}, need_both_classes=("validation", "test"))
+    if world_size > 1 and len(problems) == before and Path(data.root).exists():  # the splits read
+        from .saliency import open_split
+
+        clips = len(open_split(data, data.train_split, train=True))
+        problems += world_problems(world_size, "", None, min(clips, loop.max_train_clips or clips),
+                                   "train.max_train_clips or the split")
+        if not cfg.saliency.checkpoint:
+            problems += world_problems(world_size, "", None, min(clips, cfg.pretrain.max_clips or clips),
+                                       "pretrain.max_clips or the split, for the saliency pretraining")
     if cfg.agent.variant == "reinforce" and cfg.algo.name == "sac_drive" and not problems:
         problems += _reinforce_problems(cfg)
     if cfg.algo.name in SB3_CLASSES:

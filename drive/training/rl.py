@@ -7,6 +7,14 @@ epoch, scores a split and what its checkpoints hold.
 
 TensorBoard keys: ``loss/*`` and ``train/alpha`` from the agent's updates, ``train/reward`` (mean per step of
 collected transitions), ``val/<metric>`` per epoch, ``test/<metric>`` once.
+
+Under torchrun (``algo=sac_drive``, SAC variants) each of the W processes steps its own batched env over every
+W-th training clip with ``train.env_batch / W`` slots and keeps its own replay buffer, from which it samples
+``agent.batch_size / W`` transitions per update: ``env_batch`` and ``batch_size`` stay the run's totals. Before
+every optimizer step (critic, policy, temperature, autoencoder) the gradients are averaged over the processes
+(:func:`drive.training.distributed.average_gradients`, an optimizer step pre-hook), so the agents stay identical;
+``train.check_replicas`` verifies it after every update. Validation and test are played in shards and scored on
+rank 0 over every clip in order; rank 0 alone logs and writes.
 """
 
 from __future__ import annotations
@@ -25,6 +33,7 @@ from tqdm import tqdm
 from ..agent import AgentConfig, ReplayBuffer, build_agent
 from ..env import BatchDashCamEnv, EnvConfig, make_observer
 from ..evaluation.protocols import evaluate
+from . import distributed
 from .algo import ALGOS, SB3_CLASSES, AlgoConfig
 from .checkpoints import keep_last, save_checkpoint
 from .episodes import play_dataset
@@ -62,6 +71,9 @@ class LoopConfig(ScheduleConfig):
     0: only at epoch ends. Runs resume from the epoch checkpoints."""
     checkpoint_buffer: bool = True
     """Keep the replay buffer in the epoch checkpoints, so that a resumed run continues exactly."""
+    check_replicas: bool = False
+    """Under torchrun: after every update, check that every process holds a bit-identical agent (an all-gather
+    of a checksum of every parameter, target and log alpha; slow, for tests and debugging)."""
 
 
 @dataclass
@@ -140,12 +152,32 @@ def score(agent, dataset, observer, cfg: TrainConfig) -> tuple[dict, dict]:
 def score_policy(policy, initial_hidden, dataset, observer, cfg) -> tuple[dict, dict]:
     """Play ``policy`` (see :data:`drive.training.episodes.Policy`) over ``dataset`` and score it under the
     configured protocol: every learner's validation and test go through here, so their metrics compare."""
-    played = play_dataset(policy, initial_hidden, dataset, observer, cfg.env, cfg.train.eval_batch)
+    played = _play_shards(policy, initial_hidden, dataset, observer, cfg)
+    if played is None:  # another process than rank 0 under torchrun: rank 0 scored every clip
+        return distributed.broadcast(None), None
     metrics = evaluate(played["scores"], played["labels"], played["toas"], played["fps"], protocol=cfg.train.protocol,
                        fixations=played["fixations"], gt_fixations=played["gt_fixations"],
                        gt_fixation_mask=played["gt_fixation_mask"])
     metrics["mean_reward"] = float(np.mean(np.concatenate(played["rewards"])))
-    return metrics, played
+    return distributed.broadcast(metrics), played
+
+
+def _play_shards(policy, initial_hidden, dataset, observer, cfg) -> dict | None:
+    """:func:`play_dataset` over ``dataset``; under torchrun each process plays every W-th batch of
+    ``train.eval_batch`` clips (the batches one process would play) and rank 0 gets them all, in order (None
+    elsewhere)."""
+    batch, here = cfg.train.eval_batch, distributed.world()
+    if not here.distributed:
+        return play_dataset(policy, initial_hidden, dataset, observer, cfg.env, batch)
+    starts = list(range(0, len(dataset), batch))[here.rank::here.size]
+    mine = [(first, play_dataset(policy, initial_hidden, torch.utils.data.Subset(
+        dataset, list(range(first, min(first + batch, len(dataset))))), observer, cfg.env, batch)) for first in starts]
+    gathered = distributed.gather_to_main(mine)
+    if not here.main:
+        return None
+    parts = [played for _, played in sorted((p for part in gathered for p in part), key=lambda p: p[0])]
+    return {key: np.concatenate([p[key] for p in parts]) if isinstance(parts[0][key], np.ndarray)
+            else [v for p in parts for v in p[key]] for key in parts[0]}
 
 
 def _reinforce_policy(agent, obs, hidden):
@@ -174,7 +206,13 @@ class EnvWorkspace(Workspace):
     kind = "agent"
 
     def preflight(self) -> None:
-        check_train(self.cfg, prepare=ensure_data)  # seconds; generates the synthetic data first if it is missing
+        # Seconds; generates the synthetic data first if it is missing (rank 0, before the others check it).
+        here = self.world
+        if not here.main:
+            distributed.barrier()
+        check_train(self.cfg, prepare=ensure_data if here.main else None, world_size=here.size)
+        if here.main:
+            distributed.barrier()
         self.device = resolve_device(self.cfg.device)
 
     def setup_env(self, resumed: dict | None, autoreset: bool = True) -> None:
@@ -189,9 +227,14 @@ class EnvWorkspace(Workspace):
         if resumed is not None:  # the saliency network of the interrupted run, not a new pretraining
             cfg.saliency.checkpoint = resumed["saliency_checkpoint"]
         self.observer = make_observer(saliency_model(cfg, run_dir, device), cfg.env, device)
-        self.env = BatchDashCamEnv(self.splits["train"], self.observer, cfg.env, batch_size=cfg.train.env_batch,
+        # Under torchrun each process steps every W-th training clip, env_batch / W at a time; an epoch is the
+        # same number of steps as in one process.
+        here, train = self.world, self.splits["train"]
+        mine = train if not here.distributed else torch.utils.data.Subset(train, list(range(len(train)))[
+            here.rank::here.size])
+        self.env = BatchDashCamEnv(mine, self.observer, cfg.env, batch_size=cfg.train.env_batch // here.size,
                                    autoreset=autoreset)
-        self.steps_per_epoch = math.ceil(sum(clip_lengths(self.splits["train"])) / cfg.train.env_batch)
+        self.steps_per_epoch = math.ceil(sum(clip_lengths(train)) / cfg.train.env_batch)
 
     def env_state(self) -> dict:
         """What every checkpoint records about the env side: the saliency network, frame size, step rate."""
@@ -210,6 +253,14 @@ class RLWorkspace(EnvWorkspace):
         cfg, device = self.cfg, self.device
         self.setup_env(resumed, autoreset=cfg.agent.variant != "reinforce")  # REINFORCE plays whole episodes
         self.agent = agent = build_agent(cfg.agent, self.env.state_dim, -np.ones(3), np.ones(3), device=device)
+        here, seed = self.world, cfg.seed
+        if here.distributed:
+            # Every process built the same agent (same seed); from here on each draws its own actions, batches
+            # and clip order, and every optimizer step first averages the gradients over the processes.
+            seed = cfg.seed + 1_000_003 * here.rank
+            torch.manual_seed(seed)
+            for optimizer in agent.optimizers().values():
+                optimizer.register_step_pre_hook(_average_gradients)
         if self.writer is not None:
             self.writer.add_text("config", f"```\n{json.dumps(asdict(cfg), indent=2)}\n```")
             self.writer.add_scalar("model/agent_parameters", sum(p.numel() for p in agent.parameters()))
@@ -218,11 +269,13 @@ class RLWorkspace(EnvWorkspace):
             self.buffer = ReplayBuffer(
                 cfg.agent.replay_size, self.env.state_dim, 3, cfg.agent.hidden_size if agent.recurrent else 0,
                 device=cfg.agent.buffer_device, memory_limit_mb=cfg.agent.buffer_memory_mb,
-                generator=torch.Generator(device=cfg.agent.buffer_device).manual_seed(cfg.seed))
-        self.rollout = start(self.env, agent, seed=cfg.seed) if self.buffer is not None else None
+                generator=torch.Generator(device=cfg.agent.buffer_device).manual_seed(seed))
+        self.rollout = start(self.env, agent, seed=seed) if self.buffer is not None else None
         self.transitions = 0
-        # Learning starts within the first epoch even on a tiny dataset: at most half its transitions are random.
-        self.warmup = min(cfg.train.start_steps, self.steps_per_epoch * cfg.train.env_batch // 2)
+        # Learning starts within the first epoch even on a tiny dataset: at most half its transitions are random
+        # (counted per process: each collects its share of them).
+        self.warmup = math.ceil(min(cfg.train.start_steps, self.steps_per_epoch * cfg.train.env_batch // 2)
+                                / here.size)
         if resumed is not None:
             agent.restore(resumed["agent"])
             if self.buffer is not None:
@@ -243,17 +296,34 @@ class RLWorkspace(EnvWorkspace):
                         "of an uninterrupted one")
 
     def train_epoch(self, epoch: int) -> dict:
-        cfg = self.cfg
+        cfg, here = self.cfg, self.world
         if self.buffer is not None:
+            check = self._check_replicas if cfg.train.check_replicas and here.distributed else None
             self.rollout, self.transitions, reward = sac_steps(
                 cfg, self.env, self.agent, self.buffer, self.rollout, self.transitions, self.steps_per_epoch,
-                self.warmup, self.writer, partial(self._snapshot, epoch))
+                self.warmup, self.writer, partial(self._snapshot, epoch), batch_size=cfg.agent.batch_size // here.size,
+                after_update=check, progress=here.main)
+            if here.distributed:
+                reward = distributed.all_sum([reward])[0] / here.size  # the mean over the processes' steps
         else:
             reward = _reinforce_epoch(cfg, self.env, self.agent, self.splits["train"], self.writer)
-        return {"train_reward": reward, "updates": self.agent.updates}
+        numbers = {"train_reward": reward, "updates": self.agent.updates}
+        if check is not None:
+            numbers["replica_checks"] = self.replica_checks
+        return numbers
+
+    replica_checks = 0
+    """Updates after which train.check_replicas found every process's agent bit-identical."""
+
+    def _check_replicas(self) -> None:
+        distributed.assert_replicas_equal(self.agent.state_dict().values(), f"agents after update "
+                                          f"{self.agent.updates}")
+        self.replica_checks += 1
 
     def _snapshot(self, epoch: int, updates: int) -> None:
         """An agent-only checkpoint every ``train.checkpoint_every_updates`` updates (not resumable)."""
+        if not self.world.main:
+            return
         save_checkpoint(self.ckpt_dir / f"agent_update_{updates:08d}.pt",
                         {**self.checkpoint_base(epoch), "updates": updates})
         keep_last(self.ckpt_dir, r"agent_update_(\d+)\.pt", self.cfg.train.keep_checkpoints)
@@ -304,21 +374,25 @@ def workspace_class(algo: str) -> type[EnvWorkspace]:
 
 
 def sac_steps(cfg, env, agent, buffer, rollout, transitions, steps, warmup, writer=None, snapshot=None,
-              progress: bool = True):
+              progress: bool = True, batch_size: int | None = None, after_update=None):
     """``steps`` batched env steps of SAC training: collect, then ``updates_per_step`` updates per step once the
-    warm-up (``warmup`` random transitions) is over and the buffer holds a batch. Returns the rollout state, the
-    transition count and the mean step reward. The training loop runs its epochs through this, and so does the
-    end-to-end throughput benchmark."""
+    warm-up (``warmup`` random transitions) is over and the buffer holds a batch (``batch_size``, by default
+    ``agent.batch_size``). Returns the rollout state, the transition count and the mean step reward. The
+    training loop runs its epochs through this, and so does the end-to-end throughput benchmark. ``after_update``
+    (no arguments) runs after every update."""
+    batch_size = batch_size or cfg.agent.batch_size
     rewards = []
     for _ in tqdm(range(steps), desc="steps", unit="step", leave=False, disable=not progress):
         explore = transitions < warmup
         rollout, info = collect_step(env, agent, buffer, rollout, random_actions=explore)
         transitions += env.batch_size
         rewards.append(float(np.mean(info["reward"])))  # the weighted reward the agent learns from
-        if not explore and len(buffer) >= cfg.agent.batch_size:
+        if not explore and len(buffer) >= batch_size:
             for _ in range(cfg.agent.updates_per_step):
-                logs = agent.update(buffer.sample(cfg.agent.batch_size))
+                logs = agent.update(buffer.sample(batch_size))
                 check_finite(logs, agent.updates)
+                if after_update is not None:
+                    after_update()
                 every = cfg.train.checkpoint_every_updates
                 if every > 0 and agent.updates % every == 0 and snapshot is not None:
                     snapshot(agent.updates)
@@ -358,6 +432,11 @@ def _reinforce_epoch(cfg, env, agent, dataset, writer) -> float:
             for key, value in logs.items():
                 writer.add_scalar(key, value, agent.updates)
     return float(np.mean(returns)) if returns else float("nan")
+
+
+def _average_gradients(optimizer, args, kwargs) -> None:
+    """Optimizer step pre-hook: the gradients of the optimizer's parameters, averaged over the processes."""
+    distributed.average_gradients(p for group in optimizer.param_groups for p in group["params"])
 
 
 def check_finite(logs: dict[str, float], update: int) -> None:

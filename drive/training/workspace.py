@@ -10,6 +10,10 @@ run follows:
     preflight -> setup (resuming from the newest intact epoch checkpoint) -> for each epoch: train, validate,
     keep the best on validation, write the resumable checkpoint -> test the best once -> results.json / .md
     and the score dump test_scores.npz
+
+Under torchrun every process runs the skeleton; rank 0 alone writes files. An epoch checkpoint of an N-process
+run holds every process's loop state and generator states (``loop = {"world_size": N, "ranks": [...]}``), so it
+resumes on N processes exactly where each one stood; a resume on another number of processes is refused.
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from tqdm import tqdm
 
 from ..data.video import atomic_write_text
 from ..seeding import restore_rng_states, rng_states, seed_everything
+from . import distributed
 from .checkpoints import CheckpointError, code_version, keep_last, load_checkpoint, machine_info, save_checkpoint
 from .episodes import save_scores
 from .rollout import NonFiniteError
@@ -86,6 +91,7 @@ class Workspace(ABC):
         self.best: dict | None = None
         self.last_good: Path | None = None  # the newest epoch checkpoint: where a stop points the user to
         self.device = "cpu"
+        self.world = distributed.world()
 
     # -- what a learner supplies ------------------------------------------------------------------------------
 
@@ -124,16 +130,20 @@ class Workspace(ABC):
         cfg = self.cfg
         seed_everything(cfg.seed, cfg.deterministic)
         self.preflight()
-        if not cfg.resume:
+        if not cfg.resume and self.world.main:
             atomic_write_text(self.run_dir / RUN_CONFIG, json.dumps(asdict(cfg), indent=2))
         found = latest_epoch_checkpoint(self.run_dir, self.kind) if cfg.resume else None
         resumed = found[1] if found else None
+        rng = None if resumed is None else resumed["rng"]
+        if resumed is not None and (self.world.distributed or _ranked(resumed.get("loop"))):
+            resumed = dict(resumed)
+            resumed["loop"], rng = self.own_loop(found[0], resumed["loop"])
         self.setup(resumed)
         first_epoch = 1
         if resumed is not None:
             self.last_good = found[0]
             first_epoch, self.history, self.best = resumed["epoch"] + 1, resumed["history"], resumed["best"]
-            restore_rng_states(resumed["rng"])  # last: building everything above drew from the generators
+            restore_rng_states(rng)  # last: building everything above drew from the generators
             log.info("resuming %s after epoch %d (%s)", self.run_dir, resumed["epoch"], self.last_good.name)
         for epoch in tqdm(range(first_epoch, cfg.train.epochs + 1), desc="epochs", unit="epoch"):
             self.epoch(epoch)
@@ -155,13 +165,34 @@ class Workspace(ABC):
         chosen = val.get(metric)
         if chosen is not None and (self.best is None or chosen > self.best["val"][metric]):
             self.best = record
-            save_checkpoint(self.ckpt_dir / "best.pt", payload)
-        payload.update(history=self.history, best=self.best, loop=self.loop_state())
-        self.last_good = save_checkpoint(self.ckpt_dir / f"{self.kind}_epoch_{epoch:03d}.pt", payload)  # last
-        keep_last(self.ckpt_dir, rf"{self.kind}_epoch_(\d+)\.pt", self.cfg.train.keep_checkpoints)
+            if self.world.main:
+                save_checkpoint(self.ckpt_dir / "best.pt", payload)
+        loop = self.loop_state()
+        if self.world.distributed:  # every process's position and generators, in rank 0's checkpoint
+            ranks = distributed.gather_to_main({"loop": loop, "rng": rng_states()})
+            loop = {"world_size": self.world.size, "ranks": ranks}
+        payload.update(history=self.history, best=self.best, loop=loop)
+        path = self.ckpt_dir / f"{self.kind}_epoch_{epoch:03d}.pt"
+        if self.world.main:
+            self.last_good = save_checkpoint(path, payload)  # last
+            keep_last(self.ckpt_dir, rf"{self.kind}_epoch_(\d+)\.pt", self.cfg.train.keep_checkpoints)
+        else:
+            self.last_good = path
         log.info("epoch %d: %s, val %s %.3f", epoch, ", ".join(f"{k} {v:.3f}" for k, v in numbers.items()
                                                                if isinstance(v, float)),
                  metric, float("nan") if chosen is None else chosen)
+
+    def own_loop(self, path: Path, loop) -> tuple[dict, dict]:
+        """This process's loop state and generator states in an N-process epoch checkpoint; refuses another
+        number of processes (each one's replay buffer and clips are its own)."""
+        from .preflight import PreflightError
+
+        saved = loop["world_size"] if _ranked(loop) else 1
+        if saved != self.world.size:
+            raise PreflightError([f"resume: {path} was written by a run on {saved} process(es) (each with its own "
+                                  f"replay buffer and clips); resume it on {saved}, not {self.world.size}"])
+        mine = loop["ranks"][self.world.rank]
+        return mine["loop"], mine["rng"]
 
     def checkpoint_base(self, epoch: int) -> dict:
         return {"kind": self.kind, "epoch": epoch, **self.model_state(epoch), "rng": rng_states(),
@@ -171,8 +202,10 @@ class Workspace(ABC):
         """Score the epoch best on validation once on the test split; write results.json and results.md."""
         if self.best is None:  # the selection metric was never defined: the last epoch's model is the best
             self.best = self.history[-1]
-            save_checkpoint(self.ckpt_dir / "best.pt", {**self.checkpoint_base(self.best["epoch"]),
-                                                        "metrics": self.best})
+            if self.world.main:
+                save_checkpoint(self.ckpt_dir / "best.pt", {**self.checkpoint_base(self.best["epoch"]),
+                                                            "metrics": self.best})
+        distributed.barrier()  # every process reads the best checkpoint rank 0 wrote
         self.load_model(load_checkpoint(self.ckpt_dir / "best.pt", map_location=self.device, kind=self.kind))
         test, played = self.score("test")
         self.log_metrics("test", test, self.best["epoch"])
@@ -181,9 +214,12 @@ class Workspace(ABC):
                    "test": test, "history": self.history, "protocol": train.protocol,
                    "code_version": code_version(), "machine": machine_info(self.device),
                    "wall_seconds": time.perf_counter() - started}
-        atomic_write_text(self.run_dir / "results.json", json.dumps(summary, indent=2))
-        atomic_write_text(self.run_dir / "results.md", results_table(summary))
-        save_scores(self.run_dir / "test_scores.npz", played)  # what drive-eval and the results table read
+        if self.world.distributed:
+            summary["world_size"] = self.world.size
+        if self.world.main:
+            atomic_write_text(self.run_dir / "results.json", json.dumps(summary, indent=2))
+            atomic_write_text(self.run_dir / "results.md", results_table(summary))
+            save_scores(self.run_dir / "test_scores.npz", played)  # what drive-eval and the results table read
         return summary
 
     def log_metrics(self, section: str, metrics: dict, step: int) -> None:
@@ -192,6 +228,11 @@ class Workspace(ABC):
         for key, value in metrics.items():
             if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
                 self.writer.add_scalar(f"{section}/{key}", value, step)
+
+
+def _ranked(loop) -> bool:
+    """Whether a checkpoint's loop state is an N-process run's (one entry per process)."""
+    return isinstance(loop, dict) and "ranks" in loop
 
 
 def epoch_checkpoints(run_dir: str | Path, kind: str = "agent") -> list[Path]:
