@@ -10,20 +10,23 @@ import pytest
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-import drive.cli.probe  # noqa: F401  (each app registers its schema on import)
+import drive.cli.cache  # noqa: F401  (each app registers its schema on import)
+import drive.cli.probe  # noqa: F401
 import drive.cli.synth  # noqa: F401
 import drive.cli.train  # noqa: F401
 import drive.cli.train_saliency  # noqa: F401
 from drive.cli._hydra import CONFIGS
 
 ROOT = Path(__file__).resolve().parents[1]
-APPS = {"drive-synth": "synth", "drive-train": "train", "drive-train-saliency": "saliency", "drive-probe": "probe"}
+APPS = {"drive-synth": "synth", "drive-train": "train", "drive-train-saliency": "saliency", "drive-probe": "probe",
+        "drive-cache": "cache"}
 DOCUMENTS = [ROOT / "README.md", ROOT / "data" / "README.md", *sorted((ROOT / "docs").glob("*.md")),
              *sorted((ROOT / "configs").rglob("*.yaml"))]
 MODULES = {"drive.cli.synth": "drive-synth", "drive.cli.train_saliency": "drive-train-saliency",
-           "drive.cli.train": "drive-train", "drive.cli.probe": "drive-probe"}
-COMMAND = re.compile(r"(?<![\w/-])(drive-synth|drive-train-saliency|drive-train|drive-probe|"
-                     r"drive\.cli\.synth|drive\.cli\.train_saliency|drive\.cli\.train|drive\.cli\.probe)(?![\w-])")
+           "drive.cli.train": "drive-train", "drive.cli.probe": "drive-probe", "drive.cli.cache": "drive-cache"}
+COMMAND = re.compile(r"(?<![\w/-])(drive-synth|drive-train-saliency|drive-train|drive-probe|drive-cache|"
+                     r"drive\.cli\.synth|drive\.cli\.train_saliency|drive\.cli\.train|drive\.cli\.probe|"
+                     r"drive\.cli\.cache)(?![\w-])")
 ALTERNATIVE = "\u2016"  # stands for a table's escaped ``\|`` while a line is split
 
 
@@ -48,6 +51,9 @@ def _overrides(rest: str) -> tuple[str | None, list[list[str]]] | None:
     i = 0
     while i < len(tokens):
         token = tokens[i]
+        if i == 0 and token == "build":  # drive-cache's sub-command
+            i += 1
+            continue
         if token == "--config-name":
             config, i = tokens[i + 1], i + 2
             continue
@@ -83,7 +89,7 @@ COMMANDS = documented_commands()
 
 
 def test_the_documents_quote_commands_of_every_app():
-    assert {"synth", "train", "saliency", "bench", "bench_saliency"} <= {config for _, config, _ in COMMANDS}
+    assert {"synth", "train", "saliency", "bench", "bench_saliency", "cache"} <= {config for _, config, _ in COMMANDS}
     readme = [o for where, config, o in COMMANDS if where.startswith("README.md") and config == "synth"]
     assert ["synth=tiny", "synth.scene.noise=0", "synth.seed=3"] in readme  # the example once broken
     assert any(o == ["agent=no_fixation", "algo=sarsa", "env=reference"] for _, _, o in COMMANDS)  # alternatives

@@ -21,5 +21,5 @@ anticipation_weight: 1.0
 fixation_weight: 1.0
 last_step_reward: true   # false: the action on a clip's last frame earns 0, as the reference
 cache_memory_mb: 1024    # bottom-up maps and features of recent clips; 0 disables
-cache_dir: null          # optional on-disk cache (keyed by model and clip content)
+cache_dir: null          # optional on-disk cache (keyed by model and clip content; drive-cache build fills it)
 channels_last: true      # NHWC memory for the saliency network: faster convolutions, maps equal to ~1e-4

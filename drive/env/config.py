@@ -99,6 +99,7 @@ class EnvConfig:
     room, and a clip that does not fit alone is foveated from scratch at each step. Give it room for at least
     the clips stepped together (``train.env_batch``), or clips evict each other before they are replayed."""
     cache_dir: str | None = None
-    """Optional folder for an on-disk cache of bottom-up results, keyed by model and clip content."""
+    """Optional folder for an on-disk cache of bottom-up results, keyed by model and clip content, one checksummed
+    file per clip (see :class:`drive.vision.attention.BottomUpCache`); ``drive-cache build`` fills it ahead."""
     channels_last: bool = True
     """Run the saliency network on channels-last (NHWC) memory: faster convolutions, the same maps to ~1e-4."""

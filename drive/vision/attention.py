@@ -25,6 +25,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
+import zlib
 from collections import OrderedDict
 from pathlib import Path
 
@@ -68,11 +69,30 @@ def dynamic_rho(score: torch.Tensor, margin: float) -> torch.Tensor:
     return torch.clamp(score, max=margin)
 
 
+#: Version of the on-disk entry layout (see :class:`BottomUpCache`).
+CACHE_FORMAT = 1
+
+
+def entry_checksums(value: tuple[torch.Tensor, torch.Tensor]) -> list[int]:
+    """CRC-32 of each tensor's dtype, shape and bytes: what an on-disk cache entry's header records."""
+    sums = []
+    for tensor in value:
+        header = f"{tensor.dtype}{tuple(tensor.shape)}".encode()
+        sums.append(zlib.crc32(tensor.contiguous().numpy().tobytes(), zlib.crc32(header)))
+    return sums
+
+
 class BottomUpCache:
     """Bottom-up maps and features per clip: an in-memory LRU bounded in bytes, and an optional folder.
 
-    Values are (S_bu (T, 1, h, w), bottom (T, C, h, w)) float32 tensors kept on the CPU; files are written
-    atomically as ``<dir>/<key>.pt`` and loaded with ``weights_only=True``.
+    Values are (S_bu (T, 1, h, w), bottom (T, C, h, w)) float32 tensors kept on the CPU. On disk each clip is one
+    file, ``<dir>/<key>.pt``, where the key (:func:`frames_key`) digests the clip's frames and the model's
+    fingerprint (so entries of another network or layout are never served): a ``torch.save`` dict with
+    ``format`` (:data:`CACHE_FORMAT`), ``key``, ``bottom_up``, ``features`` and ``crc32`` (the
+    :func:`entry_checksums` of the two tensors), written to a temporary file and renamed into place, loaded with
+    ``weights_only=True``. An entry that does not load, names another key, lacks its checksums or does not match
+    them is reported, counted in ``rejected`` and treated as a miss, so the caller recomputes and rewrites it.
+    ``drive-cache build`` fills such a folder ahead of training, sharded over processes.
     """
 
     def __init__(self, memory_mb: float = 1024.0, directory: str | Path | None = None):
@@ -80,40 +100,63 @@ class BottomUpCache:
         self.directory = Path(directory) if directory else None
         self._items: OrderedDict[str, tuple[torch.Tensor, torch.Tensor]] = OrderedDict()
         self._bytes = 0
-        self.hits = self.misses = 0
+        self.hits = self.misses = self.rejected = 0
 
     @staticmethod
     def _size(value) -> int:
         return sum(t.numel() * t.element_size() for t in value)
+
+    def path(self, key: str) -> Path | None:
+        return self.directory / f"{key}.pt" if self.directory else None
 
     def get(self, key: str) -> tuple[torch.Tensor, torch.Tensor] | None:
         if key in self._items:
             self._items.move_to_end(key)
             self.hits += 1
             return self._items[key]
-        path = self.directory / f"{key}.pt" if self.directory else None
-        if path is not None and path.is_file():
-            try:
-                data = torch.load(path, map_location="cpu", weights_only=True)
-                value = (data["bottom_up"], data["features"])
-            except Exception as err:  # noqa: BLE001  (any damage: the entry is recomputed and rewritten)
-                log.warning("bottom-up cache entry %s is unreadable (%s: %s); recomputing and rewriting it", path,
-                            type(err).__name__, str(err).splitlines()[0] if str(err) else "")
-            else:
-                self._remember(key, value)
-                self.hits += 1
-                return value
+        value = self.read(key)
+        if value is not None:
+            self._remember(key, value)
+            self.hits += 1
+            return value
         self.misses += 1
         return None
+
+    def read(self, key: str) -> tuple[torch.Tensor, torch.Tensor] | None:
+        """The folder's entry for ``key`` when it is there and intact; None otherwise (a damaged one is logged)."""
+        path = self.path(key)
+        if path is None or not path.is_file():
+            return None
+        try:
+            data = torch.load(path, map_location="cpu", weights_only=True)
+            value = (data["bottom_up"], data["features"])
+        except Exception as err:  # noqa: BLE001  (any damage: the entry is recomputed and rewritten)
+            log.warning("bottom-up cache entry %s is unreadable (%s: %s); recomputing and rewriting it", path,
+                        type(err).__name__, str(err).splitlines()[0] if str(err) else "")
+            self.rejected += 1
+            return None
+        problem = None
+        if data.get("key", key) != key:
+            problem = f"it holds the entry of {data.get('key')}"
+        elif "crc32" not in data:
+            problem = "it has no checksums (written before they were recorded)"
+        elif list(data["crc32"]) != entry_checksums(value):
+            problem = "its tensors do not match their checksums"
+        if problem:
+            log.warning("bottom-up cache entry %s is damaged: %s; recomputing and rewriting it", path, problem)
+            self.rejected += 1
+            return None
+        return value
 
     def put(self, key: str, value: tuple[torch.Tensor, torch.Tensor]) -> None:
         value = tuple(v.detach().to("cpu", torch.float32).contiguous() for v in value)
         self._remember(key, value)
         if self.directory is not None:
             self.directory.mkdir(parents=True, exist_ok=True)
-            path = self.directory / f"{key}.pt"
+            path = self.path(key)
             tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")
-            torch.save({"bottom_up": value[0], "features": value[1]}, tmp)
+            torch.save({"format": CACHE_FORMAT, "key": key, "bottom_up": value[0], "features": value[1],
+                        "crc32": entry_checksums(value)}, tmp)
             os.replace(tmp, path)
 
     def _remember(self, key: str, value) -> None:

@@ -1,0 +1,29 @@
+# drive-cache build: the bottom-up maps and features of every clip, into the on-disk cache the env reads.
+#   drive-cache build saliency.checkpoint=outputs/saliency/<time>/checkpoints/best.pt env.cache_dir=data/cache/small
+#   drive-cache build -m shard=0,1,2,3 num_shards=4 hydra/launcher=local_parallel saliency.checkpoint=CKPT env.cache_dir=DIR
+#   torchrun --nproc-per-node 4 -m drive.cli.cache build saliency.checkpoint=CKPT env.cache_dir=DIR   # 4 processes
+defaults:
+  - cache_schema   # the structured schema (drive.training.cache.CacheBuildConfig)
+  - data: synthetic_small
+  - saliency: light
+  - env: default
+  - _self_
+
+splits: null       # null: the data group's training, validation and testing splits
+shard: null        # shard=i num_shards=n: this job computes every n-th clip from the i-th
+num_shards: null
+device: auto
+
+hydra:
+  run:
+    dir: ${drive.rank_dir:outputs/cache/${now:%Y-%m-%d_%H-%M-%S}}
+  output_subdir: ${drive.rank_subdir:.hydra}
+  job_logging:
+    handlers:
+      file:
+        filename: ${drive.rank_log:${hydra.runtime.output_dir}/${hydra.job.name}.log}
+  sweep:
+    dir: multirun/cache/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false
