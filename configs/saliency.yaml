@@ -24,6 +24,8 @@ num_workers: 0          # DataLoader workers decoding clips (raise on machines w
 keep_checkpoints: 3
 clips_per_step: null    # clips per optimisation step (null: one per process; torchrun needs a multiple of them)
 resume: null            # a run folder to continue (its saved config is used)
+autocast_bf16: false    # bfloat16 autocast of the forward passes (CUDA only)
+compile: false          # torch.compile the network (eager, with a warning, if it fails)
 
 hydra:
   run:   # a resumed run logs into RUN_DIR (Hydra's record to RUN_DIR/.hydra/resume_<time>); under torchrun only rank 0 writes here

@@ -23,3 +23,5 @@ last_step_reward: true   # false: the action on a clip's last frame earns 0, as 
 cache_memory_mb: 1024    # bottom-up maps and features of recent clips; 0 disables
 cache_dir: null          # optional on-disk cache (keyed by model and clip content; drive-cache build fills it)
 channels_last: true      # NHWC memory for the saliency network: faster convolutions, maps equal to ~1e-4
+autocast_bf16: false     # bfloat16 autocast of the saliency network (CUDA only)
+compile: false           # torch.compile the saliency network (eager, with a warning, if it fails)

@@ -7,6 +7,7 @@ figures of the same run.
     drive-bench                         # the full table on the CPU (over 15 minutes on 2 cores: MLNet at 480x640)
     drive-bench --only agent            # the SAC update rates alone (about a minute)
     drive-bench --device cuda           # the same on a GPU
+    drive-bench --device cuda --nproc 4 # also env steps/s per GPU on 4 GPUs at once, and the scaling efficiency
     drive-bench --quick                 # tiny frames, few repeats: checks that everything runs
 """
 
@@ -102,6 +103,21 @@ def _table(title: str, sections: dict, prefix: str, rows) -> list[str]:
     return lines + [""]
 
 
+def scaling_lines(figures: dict | None, skipped: str | None) -> list[str]:
+    """The scaling table (``--nproc N``), or the line saying why it was skipped."""
+    if skipped:
+        return [f"scaling: skipped: {skipped}", ""]
+    if figures is None:
+        return []
+    n = figures["nproc"]
+    per = ", ".join(f"{rate:.1f}" for rate in figures["env_steps_per_s_per_process"])
+    return [f"| env steps/s, {figures['setting']} setting, {figures['device']} | 1 process | {n} processes |",
+            "|---|---|---|",
+            f"| per process (GPU) | {figures['env_steps_per_s_alone']:.1f} | {per} |",
+            f"| total | {figures['env_steps_per_s_alone']:.1f} | {figures['env_steps_per_s_total']:.1f} |",
+            f"| scaling efficiency (mean per GPU / alone) | | {figures['scaling_efficiency']:.2f} |", ""]
+
+
 def markdown(report: dict) -> str:
     """The report as markdown tables (what ``drive-bench`` prints)."""
     sections = report["sections"]
@@ -121,6 +137,7 @@ def markdown(report: dict) -> str:
             lines.append("| stable-baselines3 SAC | not installed | |")
         lines += [f"| peak RSS, MiB | {agent['peak_rss_mb']:.0f} | |", ""]
     lines += _table("end-to-end training (sac_rae)", sections, "training/", TRAINING_ROWS)
+    lines += scaling_lines(report.get("scaling"), report.get("scaling_skipped"))
     return "\n".join(lines)
 
 
@@ -134,6 +151,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's choice)")
     parser.add_argument("--only", nargs="+", choices=["vision", "agent", "training"], default=None)
     parser.add_argument("--quick", action="store_true", help="tiny frames and few updates (a check, not a result)")
+    parser.add_argument("--nproc", type=int, default=1,
+                        help="also measure env steps/s per GPU with N processes at once, one GPU each, and the "
+                             "scaling efficiency (needs --device cuda and N GPUs; skipped otherwise)")
     parser.add_argument("--out", default="outputs/benchmarks/speed.json")
     args = parser.parse_args(argv)
     if args.device.startswith("cuda"):
@@ -146,8 +166,17 @@ def main(argv: list[str] | None = None) -> int:
     report = {"device": args.device, "cpu": cpu_name(), "torch": torch.__version__,
               "threads": args.threads or torch.get_num_threads(), "quick": args.quick,
               "gpu": torch.cuda.get_device_name(args.device) if args.device.startswith("cuda") else None}
+    if args.nproc < 1:
+        parser.error(f"--nproc {args.nproc}: give 1 or more processes")
     report["sections"] = measure(args.device, args.repeats, args.updates, args.steps, args.quick, args.threads,
                                  args.only)
+    if args.nproc > 1:
+        from ..benchmarks.scaling import scaling, skip_reason
+
+        report["scaling_skipped"] = skip_reason(args.nproc, args.device)
+        if report["scaling_skipped"] is None:
+            report["scaling"] = scaling(args.nproc, args.device, steps=20 if args.quick else 200,
+                                        repeats=1 if args.quick else 3, quick=args.quick)
     text = markdown(report)
     atomic_write_text(args.out, json.dumps(report, indent=2))
     atomic_write_text(Path(args.out).with_suffix(".md"), text)

@@ -103,3 +103,7 @@ class EnvConfig:
     file per clip (see :class:`drive.vision.attention.BottomUpCache`); ``drive-cache build`` fills it ahead."""
     channels_last: bool = True
     """Run the saliency network on channels-last (NHWC) memory: faster convolutions, the same maps to ~1e-4."""
+    autocast_bf16: bool = False
+    """Run the saliency network under bfloat16 autocast (CUDA only: the preflight refuses it on the CPU)."""
+    compile: bool = False
+    """Run the saliency network through ``torch.compile``, falling back to eager with a warning if it fails."""

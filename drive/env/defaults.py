@@ -50,4 +50,4 @@ def make_observer(model: torch.nn.Module, config: EnvConfig, device: str = "cpu"
                              foveation_weights=config.foveation_weights, input_norm=config.input_norm,
                              input_mean=config.dataset_mean, input_std=config.dataset_std,
                              band_cache=BandCache(config.band_cache_memory_mb) if config.band_cache_memory_mb > 0
-                             else None)
+                             else None, autocast_bf16=config.autocast_bf16, compile=config.compile)

@@ -24,7 +24,14 @@ from ..data.video import atomic_write_text
 from ..env import EnvConfig, make_observer
 from ..vision.attention import frames_key
 from . import distributed
-from .preflight import PreflightError, data_problems, device_problems, env_problems, saliency_model_problems
+from .preflight import (
+    PreflightError,
+    autocast_problems,
+    data_problems,
+    device_problems,
+    env_problems,
+    saliency_model_problems,
+)
 from .saliency import DataConfig, SaliencyModelConfig, build_model, open_split, resolve_device
 
 log = logging.getLogger("drive.training.cache")
@@ -56,6 +63,7 @@ def cache_splits(cfg: CacheBuildConfig) -> list[str]:
 def check_cache_build(cfg: CacheBuildConfig, world_size: int = 1) -> None:
     """Raise :class:`PreflightError` listing every problem of a ``drive-cache build`` config and its data."""
     problems = device_problems(cfg.device) + env_problems(cfg.env)
+    problems += autocast_problems("env.autocast_bf16", cfg.env.autocast_bf16, cfg.device)
     if not cfg.saliency.checkpoint:
         problems.append("saliency.checkpoint is not set: the cache holds one network's maps; give the checkpoint "
                         "the runs reading it will use")

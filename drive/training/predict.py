@@ -53,6 +53,8 @@ def load_run(checkpoint: str | Path, device: str = "cpu", cache: bool = True):
                          "agent (algo=sac_drive) only: score that run from its test_scores.npz with drive-eval")
     env_cfg, agent_cfg = EnvConfig(**payload["config"]["env"]), AgentConfig(**payload["config"]["agent"])
     observer_cfg = env_cfg if cache else dataclasses.replace(env_cfg, cache_memory_mb=0.0, cache_dir=None)
+    if torch.device(device).type != "cuda":  # bfloat16 autocast is a CUDA switch: float32 elsewhere
+        observer_cfg = dataclasses.replace(observer_cfg, autocast_bf16=False)
     observer = make_observer(load_saliency_checkpoint(payload["saliency_checkpoint"], device), observer_cfg, device)
     agent = build_agent(agent_cfg, payload["state_dim"], -np.ones(3), np.ones(3), device=device)
     agent.restore(payload["agent"])

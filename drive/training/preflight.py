@@ -70,6 +70,17 @@ def device_problems(name: str) -> list[str]:
     return []
 
 
+def autocast_problems(key: str, enabled: bool, device: str) -> list[str]:
+    """bfloat16 autocast is a CUDA switch: refused where the run's device is the CPU."""
+    if not enabled or device_problems(device):
+        return []
+    resolved = "cuda" if device == "auto" and torch.cuda.is_available() else device
+    if torch.device("cpu" if resolved == "auto" else resolved).type != "cuda":
+        return [f"{key}=true runs the saliency network in bfloat16 on CUDA; device={device} is the CPU here "
+                f"(leave it off on the CPU)"]
+    return []
+
+
 def data_config_problems(data) -> list[str]:
     """The ``data`` config group's own values (no file is read)."""
     problems: list[str] = []
@@ -164,6 +175,7 @@ def check_train(cfg, prepare=None, world_size: int = 1) -> None:
 
     problems = device_problems(cfg.device)
     problems += env_problems(cfg.env)
+    problems += autocast_problems("env.autocast_bf16", cfg.env.autocast_bf16, cfg.device)
     _choice(problems, "algo.name", cfg.algo.name, ALGOS)
     _choice(problems, "agent.variant", cfg.agent.variant, VARIANTS)
     loop = cfg.train
@@ -250,6 +262,7 @@ def check_saliency(cfg, prepare=None, world_size: int = 1) -> None:
     """Raise :class:`PreflightError` listing every problem of a ``drive-train-saliency`` config and its data
     (``world_size``: the number of torchrun processes the run is split over)."""
     problems = device_problems(cfg.device)
+    problems += autocast_problems("autocast_bf16", cfg.autocast_bf16, cfg.device)
     _choice(problems, "loss", cfg.loss, SALIENCY_LOSSES)
     _choice(problems, "prior_divisor", cfg.prior_divisor, PRIOR_DIVISORS)
     for key in ("epochs", "batch_frames", "keep_checkpoints"):

@@ -16,6 +16,7 @@ TensorBoard and ``metrics.json``.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
@@ -113,6 +114,10 @@ class SaliencyTrainConfig:
     over all of them; under torchrun it must be a multiple of the number of processes."""
     resume: str | None = None
     """A run folder to continue after its newest intact epoch checkpoint, with its saved config."""
+    autocast_bf16: bool = False
+    """Run the network's forward passes under bfloat16 autocast (CUDA only; the losses stay float32)."""
+    compile: bool = False
+    """Train through ``torch.compile`` of the network, falling back to eager with a warning if it fails."""
 
 
 def resolve_device(name: str) -> torch.device:
@@ -193,8 +198,9 @@ def evaluate(cfg: SaliencyTrainConfig, model, dataset, device, limit: int | None
     played = []
     for position, clip in enumerate(_loader(mine, None, cfg.num_workers, False, cfg.seed)):
         images, maps, fixations = clip_targets(clip, _out_size(model, clip))
-        pred = torch.cat([model(images[i:i + cfg.batch_frames].to(device))[0].cpu()
-                          for i in range(0, len(images), cfg.batch_frames)])
+        with _autocast(cfg):
+            pred = torch.cat([model(images[i:i + cfg.batch_frames].to(device))[0].float().cpu()
+                              for i in range(0, len(images), cfg.batch_frames)])
         played.append((here.rank + position * here.size, float(saliency_loss(cfg, model, pred, maps)),
                        pred[:, 0].numpy(), maps[:, 0].numpy(), fixations, clip.video_id))
     gathered = distributed.gather_to_main(played)
@@ -294,7 +300,7 @@ def train_saliency(cfg: SaliencyTrainConfig, run_dir: str | Path, writer=None, r
         best = max(history, key=lambda r: r["val"]["cc"])  # the first of equals, as the loop keeps it
         restore_rng_states(saved["rng"])
         log.info("saliency pretraining: resuming %s after epoch %d", run_dir, saved["epoch"])
-    net, idle = _wrap(model, device, here), {}
+    net, idle = _wrap(cfg, model, device, here), {}
     for epoch in tqdm(range(first_epoch, cfg.epochs + 1), desc="epochs", unit="epoch", disable=not here.main):
         model.train()
         epoch_losses = []
@@ -347,14 +353,25 @@ def train_saliency(cfg: SaliencyTrainConfig, run_dir: str | Path, writer=None, r
     return summary
 
 
-def _wrap(model: torch.nn.Module, device: torch.device, here: distributed.World) -> torch.nn.Module:
-    """The module the training steps call: the model itself in one process, DistributedDataParallel over it
-    under torchrun (which averages the gradients over the processes in the backward pass)."""
-    if not here.distributed:
-        return model
-    from torch.nn.parallel import DistributedDataParallel
+def _wrap(cfg: SaliencyTrainConfig, model: torch.nn.Module, device: torch.device, here: distributed.World):
+    """What the training steps call: the model itself in one process, DistributedDataParallel over it under
+    torchrun (which averages the gradients over the processes in the backward pass); with ``compile``, that
+    through ``torch.compile`` (eager again, with a warning, if it fails)."""
+    net = model
+    if here.distributed:
+        from torch.nn.parallel import DistributedDataParallel
 
-    return DistributedDataParallel(model, device_ids=[device] if device.type == "cuda" else None)
+        net = DistributedDataParallel(model, device_ids=[device] if device.type == "cuda" else None)
+    if cfg.compile:
+        from ..vision.compiled import CompiledOrEager
+
+        net = CompiledOrEager(net)
+    return net
+
+
+def _autocast(cfg: SaliencyTrainConfig):
+    """bfloat16 autocast on CUDA when ``autocast_bf16`` (the preflight refuses it elsewhere); else nothing."""
+    return torch.autocast("cuda", dtype=torch.bfloat16) if cfg.autocast_bf16 else contextlib.nullcontext()
 
 
 def _clip_steps(cfg: SaliencyTrainConfig, clips, model, epoch: int, here: distributed.World):
@@ -416,7 +433,9 @@ def _step(cfg: SaliencyTrainConfig, model, net, optimizer, batches, total: int, 
         images = torch.cat([b[0] for b in batches]).to(device)
     else:
         images = idle["frame"][0].to(device)
-    pred, _ = net(images)
+    with _autocast(cfg):
+        pred, _ = net(images)
+    pred = pred.float()  # the losses in float32 (a no-op without autocast)
     if len(batches) == 1 and len(batches[0][0]) == total:  # the whole step is one minibatch (one process)
         loss = saliency_loss(cfg, model, pred, batches[0][1].to(device))
     elif batches:

@@ -323,6 +323,10 @@ class AttentionObserver:
             only collapses them at the fixations (the same foveated frames, bit for bit); None (the default)
             builds the pyramid of the current frames at every step. Frames not found in it (or a clip too large
             for it) are foveated from scratch.
+        autocast_bf16: run the network under ``torch.autocast`` in bfloat16 (CUDA only; maps and features come
+            back as float32). Off by default; cached maps are keyed by it.
+        compile: run the network through ``torch.compile``, falling back to eager (with a warning) if it fails
+            (:class:`~drive.vision.compiled.CompiledOrEager`); cached maps are keyed by it.
     """
 
     def __init__(self, model: torch.nn.Module, fusion: str = "dynamic", rho: float = 0.97, margin: float = 0.5,
@@ -330,7 +334,7 @@ class AttentionObserver:
                  cache: BottomUpCache | None = None, device: str | torch.device = "cpu", chunk: int = 16,
                  channels_last: bool = True, pyramid_filters: str = "project", foveation_weights: str = "analytic",
                  input_norm: str = "imagenet", input_mean=None, input_std=None,
-                 band_cache: BandCache | None = None):
+                 band_cache: BandCache | None = None, autocast_bf16: bool = False, compile: bool = False):
         if fusion not in FUSIONS:
             raise ValueError(f"fusion must be one of {FUSIONS}, got {fusion!r}")
         if input_norm not in INPUT_NORMS:
@@ -343,6 +347,15 @@ class AttentionObserver:
         self.fusion, self.rho, self.margin = fusion, rho, margin
         self.state_norm, self.cache, self.chunk = state_norm, cache, chunk
         self.fingerprint = model_fingerprint(self.model) + ("-nhwc" if channels_last else "")
+        if autocast_bf16 and self.device.type != "cuda":
+            raise ValueError(f"autocast_bf16 runs the network in bfloat16 on CUDA; the observer is on {self.device}")
+        self.autocast = autocast_bf16
+        self.network = self.model
+        if compile:
+            from .compiled import CompiledOrEager
+
+            self.network = CompiledOrEager(self.model)
+        self.fingerprint += ("-bf16" if autocast_bf16 else "") + ("-compiled" if compile else "")
         self.input_norm = input_norm
         if input_norm == "dataset":
             self._set_dataset_norm(input_mean, input_std)
@@ -381,7 +394,13 @@ class AttentionObserver:
             images = standardised
         else:  # the network standardises with its own buffers: hand it the input those map back to ``z``
             images = standardised * self.model.std + self.model.mean
-        maps, features = self.model(images.contiguous(memory_format=self.memory_format))
+        images = images.contiguous(memory_format=self.memory_format)
+        if self.autocast:
+            with torch.autocast("cuda", dtype=torch.bfloat16):
+                maps, features = self.network(images)
+            maps, features = maps.float(), features.float()
+        else:
+            maps, features = self.network(images)
         return minmax(maps.contiguous()), features.contiguous()
 
     @property
