@@ -156,6 +156,8 @@ class ProbeWorkspace(Workspace):
     def preflight(self) -> None:
         cfg = self.cfg
         problems = device_problems(cfg.device) + env_problems(cfg.env)
+        if self.world.distributed:
+            raise PreflightError([f"drive-probe runs on one process; it was started on {self.world.size} (torchrun)"])
         settings = cfg.probe
         if settings.features not in FEATURES:
             problems.append(f"probe.features={settings.features!r} is unknown; choose one of {', '.join(FEATURES)}")

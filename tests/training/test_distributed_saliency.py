@@ -69,8 +69,10 @@ def test_two_processes_train_what_one_does_and_a_killed_run_resumes(tiny_root, t
     for epoch in range(1, EPOCHS + 1):
         mine = load_checkpoint(run / "checkpoints" / f"saliency_epoch_{epoch:03d}.pt")
         theirs = load_checkpoint(tmp_path / "one" / "checkpoints" / f"saliency_epoch_{epoch:03d}.pt")
-        assert max_abs_difference(mine["state_dict"], theirs["state_dict"]) < PARAMETERS, epoch
-        assert max_gradient_difference(mine["optimizer"], theirs["optimizer"]) < GRADIENTS, epoch
+        parameters = max_abs_difference(mine["state_dict"], theirs["state_dict"])
+        gradients = max_gradient_difference(mine["optimizer"], theirs["optimizer"])
+        print(f"epoch {epoch}: max |parameter difference| {parameters:.2e}, Adam first moment {gradients:.2e}")
+        assert parameters < PARAMETERS and gradients < GRADIENTS, epoch
         assert mine["world_size"] == 2 and theirs["world_size"] == 1 and mine["step"] == theirs["step"] == 2 * epoch
     metrics = json.loads((run / "metrics.json").read_text())
     for ours, reference in zip(metrics["history"], one["history"], strict=True):
