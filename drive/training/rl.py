@@ -297,8 +297,8 @@ class RLWorkspace(EnvWorkspace):
 
     def train_epoch(self, epoch: int) -> dict:
         cfg, here = self.cfg, self.world
+        check = self._check_replicas if cfg.train.check_replicas and here.distributed else None
         if self.buffer is not None:
-            check = self._check_replicas if cfg.train.check_replicas and here.distributed else None
             self.rollout, self.transitions, reward = sac_steps(
                 cfg, self.env, self.agent, self.buffer, self.rollout, self.transitions, self.steps_per_epoch,
                 self.warmup, self.writer, partial(self._snapshot, epoch), batch_size=cfg.agent.batch_size // here.size,
