@@ -5,6 +5,7 @@ resume on another number of processes is refused."""
 import json
 
 import pytest
+import torch
 
 from drive.training.checkpoints import load_checkpoint
 from drive.training.preflight import PreflightError, check_train
@@ -57,3 +58,22 @@ def test_a_run_that_cannot_split_over_the_processes_fails_before_any_compute(tin
     cfg.algo.name = "q_learning"
     with pytest.raises(PreflightError, match="runs on one process"):
         check_train(cfg, world_size=2)
+
+
+@pytest.mark.slow  # three torchrun launches: about a minute on 2 cores
+def test_a_two_process_run_resumes_on_two_processes_as_if_uninterrupted(tiny_root, tiny_saliency, tmp_path):
+    common = [f"data.root={tiny_root}", "data.frame_interval=2", "data.synthetic_preset=null",
+              f"saliency.checkpoint={tiny_saliency}", "agent.batch_size=32", "agent.updates_per_step=2",
+              "agent.replay_size=5000", "train.env_batch=2", "train.start_steps=32", "train.eval_batch=2",
+              "device=cpu"]
+    torchrun("drive.cli.train", [*common, "train.epochs=2", f"hydra.run.dir={tmp_path / 'whole'}"])
+    torchrun("drive.cli.train", [*common, "train.epochs=1", f"hydra.run.dir={tmp_path / 'cut'}"])
+    torchrun("drive.cli.train", [f"resume={tmp_path / 'cut'}", "train.epochs=2", f"hydra.run.dir={tmp_path / 'cut'}"])
+    whole = load_checkpoint(tmp_path / "whole" / "checkpoints" / "agent_epoch_002.pt")
+    cut = load_checkpoint(tmp_path / "cut" / "checkpoints" / "agent_epoch_002.pt")
+    for name, tensor in whole["agent"]["modules"].items():
+        assert torch.equal(tensor, cut["agent"]["modules"][name]), name
+    for a, b in zip(whole["loop"]["ranks"], cut["loop"]["ranks"], strict=True):
+        assert torch.equal(a["loop"]["buffer"]["data"]["obs"], b["loop"]["buffer"]["data"]["obs"])
+    assert json.loads((tmp_path / "whole" / "results.json").read_text())["test"] == \
+        json.loads((tmp_path / "cut" / "results.json").read_text())["test"]
