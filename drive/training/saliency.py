@@ -425,9 +425,9 @@ def _step(cfg: SaliencyTrainConfig, model, net, optimizer, batches, total: int, 
     """One optimisation step over this process's ``batches`` of a step of ``total`` frames; returns the step's
     loss over all processes. Each minibatch weighs its share of the frames, so the loss is the mean over every
     frame of the step (the mean of a per-batch loss, for the MLNet loss's prior term) however the frames are
-    dealt; DistributedDataParallel averages over the W processes, hence the factor W. A process with nothing
-    in this step (its clips have run out) still joins the gradient average, with a zero-weighted frame (``idle``
-    keeps one from its last minibatch)."""
+    dealt; DistributedDataParallel averages over the W processes, hence the factor W. A process with nothing in
+    this step (its clips have run out) still joins the gradient average, with a zero-weighted frame (``idle``
+    keeps one from its last minibatch). A non-finite loss is returned without a step."""
     if batches:
         idle["frame"] = batches[0][0][:1], batches[0][1][:1]
         images = torch.cat([b[0] for b in batches]).to(device)
@@ -446,8 +446,11 @@ def _step(cfg: SaliencyTrainConfig, model, net, optimizer, batches, total: int, 
             first += n
     else:
         loss = 0.0 * saliency_loss(cfg, model, pred, idle["frame"][1].to(device))
+    value = float(distributed.all_sum([loss.item()])[0]) if here.distributed else loss.item()
+    if not math.isfinite(value):  # nothing is stepped: the caller stops the run (every process alike)
+        return value
     optimizer.zero_grad(set_to_none=True)
     (loss * here.size if here.distributed else loss).backward()
     optimizer.step()
-    return float(distributed.all_sum([loss.item()])[0]) if here.distributed else loss.item()
+    return value
 

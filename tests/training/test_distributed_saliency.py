@@ -106,3 +106,15 @@ def test_one_clip_per_step_draws_what_it_always_has(tiny_root, tmp_path):
     torch.manual_seed(0)
     b = train_saliency(config(tiny_root, epochs=1, clips_per_step=None), tmp_path / "b")
     assert a["history"][0]["train_loss"] == b["history"][0]["train_loss"]
+
+
+def test_a_non_finite_loss_stops_the_run_before_it_steps(tiny_root, tmp_path, monkeypatch):
+    import drive.training.saliency as saliency
+
+    steps = []
+    monkeypatch.setattr(saliency, "saliency_loss", lambda cfg, model, pred, target: pred.sum() * float("nan"))
+    monkeypatch.setattr(torch.optim.Adam, "step", lambda self, closure=None: steps.append(1))
+    for group in (1, 2):  # the classic loop and groups of clips
+        with pytest.raises(FloatingPointError, match="epoch 1, step 0: the saliency loss is nan"):
+            train_saliency(config(tiny_root, epochs=1, clips_per_step=group), tmp_path / str(group))
+    assert not steps and not list(tmp_path.rglob("*.pt"))
