@@ -1,5 +1,6 @@
 """Every ``drive-*`` Hydra command line quoted in the README, data/README.md, docs/ and the config headers
-composes (Hydra's compose API: nothing runs), so a documented override that does not exist fails the suite."""
+composes (Hydra's compose API: nothing runs), so a documented override that does not exist fails the suite. A
+``torchrun ... -m drive.cli.<app>`` line counts as the app's."""
 
 import re
 from itertools import product
@@ -9,7 +10,8 @@ import pytest
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-import drive.cli.features  # noqa: F401  (each app registers its schema on import)
+import drive.cli.cache  # noqa: F401  (each app registers its schema on import)
+import drive.cli.features  # noqa: F401
 import drive.cli.probe  # noqa: F401
 import drive.cli.synth  # noqa: F401
 import drive.cli.train  # noqa: F401
@@ -19,11 +21,16 @@ from drive.cli._hydra import CONFIGS
 
 ROOT = Path(__file__).resolve().parents[1]
 APPS = {"drive-synth": "synth", "drive-train": "train", "drive-train-saliency": "saliency", "drive-probe": "probe",
-        "drive-features": "features", "drive-train-baseline": "baseline"}
+        "drive-cache": "cache", "drive-features": "features", "drive-train-baseline": "baseline"}
 DOCUMENTS = [ROOT / "README.md", ROOT / "data" / "README.md", *sorted((ROOT / "docs").glob("*.md")),
              *sorted((ROOT / "configs").rglob("*.yaml"))]
+MODULES = {"drive.cli.synth": "drive-synth", "drive.cli.train_saliency": "drive-train-saliency",
+           "drive.cli.train": "drive-train", "drive.cli.probe": "drive-probe", "drive.cli.cache": "drive-cache",
+           "drive.cli.features": "drive-features", "drive.cli.train_baseline": "drive-train-baseline"}
 COMMAND = re.compile(r"(?<![\w/-])(drive-synth|drive-train-saliency|drive-train-baseline|drive-train|drive-probe|"
-                     r"drive-features)(?![\w-])")
+                     r"drive-cache|drive-features|drive\.cli\.synth|drive\.cli\.train_saliency|"
+                     r"drive\.cli\.train_baseline|drive\.cli\.train|drive\.cli\.probe|drive\.cli\.cache|"
+                     r"drive\.cli\.features)(?![\w-])")
 ALTERNATIVE = "\u2016"  # stands for a table's escaped ``\|`` while a line is split
 
 
@@ -37,7 +44,7 @@ def _command_lines(path: Path):
         line = line.replace("\\|", ALTERNATIVE)
         for match in COMMAND.finditer(line):
             rest = re.split(r"`|\||\s#\s|;|\)", line[match.end():])[0]
-            yield number, rest, match.group(1)
+            yield number, rest, MODULES.get(match.group(1), match.group(1))
 
 
 def _overrides(rest: str) -> tuple[str | None, list[list[str]]] | None:
@@ -48,6 +55,9 @@ def _overrides(rest: str) -> tuple[str | None, list[list[str]]] | None:
     i = 0
     while i < len(tokens):
         token = tokens[i]
+        if i == 0 and token == "build":  # drive-cache's sub-command
+            i += 1
+            continue
         if token == "--config-name":
             config, i = tokens[i + 1], i + 2
             continue
@@ -83,7 +93,7 @@ COMMANDS = documented_commands()
 
 
 def test_the_documents_quote_commands_of_every_app():
-    assert {"synth", "train", "saliency", "bench", "bench_saliency"} <= {config for _, config, _ in COMMANDS}
+    assert {"synth", "train", "saliency", "bench", "bench_saliency", "cache"} <= {config for _, config, _ in COMMANDS}
     readme = [o for where, config, o in COMMANDS if where.startswith("README.md") and config == "synth"]
     assert ["synth=tiny", "synth.scene.noise=0", "synth.seed=3"] in readme  # the example once broken
     assert any(o == ["agent=no_fixation", "algo=sarsa", "env=reference"] for _, _, o in COMMANDS)  # alternatives

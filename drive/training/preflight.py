@@ -70,6 +70,17 @@ def device_problems(name: str) -> list[str]:
     return []
 
 
+def autocast_problems(key: str, enabled: bool, device: str) -> list[str]:
+    """bfloat16 autocast is a CUDA switch: refused where the run's device is the CPU."""
+    if not enabled or device_problems(device):
+        return []
+    resolved = "cuda" if device == "auto" and torch.cuda.is_available() else device
+    if torch.device("cpu" if resolved == "auto" else resolved).type != "cuda":
+        return [f"{key}=true runs the saliency network in bfloat16 on CUDA; device={device} is the CPU here "
+                f"(leave it off on the CPU)"]
+    return []
+
+
 def data_config_problems(data) -> list[str]:
     """The ``data`` config group's own values (no file is read)."""
     problems: list[str] = []
@@ -156,13 +167,15 @@ def _with_data(problems: list[str], data, prepare, roles: dict, need_both_classe
     problems += data_problems(data, roles, need_both_classes)
 
 
-def check_train(cfg, prepare=None) -> None:
+def check_train(cfg, prepare=None, world_size: int = 1) -> None:
     """Raise :class:`PreflightError` listing every problem of a ``drive-train`` config and its data.
-    ``prepare(cfg.data)`` may create the data (see :func:`_with_data`)."""
+    ``prepare(cfg.data)`` may create the data (see :func:`_with_data`); ``world_size``: the number of torchrun
+    processes the run is split over."""
     from .algo import ALGOS, SB3_CLASSES
 
     problems = device_problems(cfg.device)
     problems += env_problems(cfg.env)
+    problems += autocast_problems("env.autocast_bf16", cfg.env.autocast_bf16, cfg.device)
     _choice(problems, "algo.name", cfg.algo.name, ALGOS)
     _choice(problems, "agent.variant", cfg.agent.variant, VARIANTS)
     loop = cfg.train
@@ -182,9 +195,24 @@ def check_train(cfg, prepare=None) -> None:
     if not cfg.saliency.checkpoint:
         _choice(problems, "pretrain.loss", cfg.pretrain.loss, SALIENCY_LOSSES)
         _at_least(problems, "pretrain.epochs", cfg.pretrain.epochs)
-    data = cfg.data
+    if world_size > 1:
+        if cfg.algo.name != "sac_drive" or cfg.agent.variant == "reinforce":
+            problems.append(f"algo.name={cfg.algo.name}, agent.variant={cfg.agent.variant} runs on one process; "
+                            "under torchrun drive-train trains algo=sac_drive with a SAC variant (no REINFORCE)")
+        problems += world_problems(world_size, "train.env_batch", loop.env_batch, None, "")
+        problems += world_problems(world_size, "agent.batch_size", cfg.agent.batch_size, None, "")
+    data, before = cfg.data, len(problems)
     _with_data(problems, data, prepare, {"train": data.train_split, "validation": data.val_split,
                                          "test": data.test_split}, need_both_classes=("validation", "test"))
+    if world_size > 1 and len(problems) == before and Path(data.root).exists():  # the splits read
+        from .saliency import open_split
+
+        clips = len(open_split(data, data.train_split, train=True))
+        problems += world_problems(world_size, "", None, min(clips, loop.max_train_clips or clips),
+                                   "train.max_train_clips or the split")
+        if not cfg.saliency.checkpoint:
+            problems += world_problems(world_size, "", None, min(clips, cfg.pretrain.max_clips or clips),
+                                       "pretrain.max_clips or the split, for the saliency pretraining")
     if cfg.agent.variant == "reinforce" and cfg.algo.name == "sac_drive" and not problems:
         problems += _reinforce_problems(cfg)
     if cfg.algo.name in SB3_CLASSES:
@@ -215,18 +243,47 @@ def _reinforce_problems(cfg) -> list[str]:
     return []
 
 
-def check_saliency(cfg, prepare=None) -> None:
-    """Raise :class:`PreflightError` listing every problem of a ``drive-train-saliency`` config and its data."""
+def world_problems(world_size: int, batch_key: str, batch: int | None, clips: int | None, clips_key: str) -> list[str]:
+    """What keeps a run from splitting over ``world_size`` processes: a global batch (``batch_key``) that does not
+    divide among them, or fewer training clips (``clips``) than processes (a process would have none)."""
+    problems: list[str] = []
+    if world_size <= 1:
+        return problems
+    if batch is not None and batch % world_size:
+        problems.append(f"{batch_key}={batch} does not divide among {world_size} processes (torchrun's world "
+                        f"size); use a multiple of {world_size}")
+    if clips is not None and clips < world_size:
+        problems.append(f"{world_size} processes but the training split has {clips} clip(s) ({clips_key}): every "
+                        "process needs at least one; use fewer processes")
+    return problems
+
+
+def check_saliency(cfg, prepare=None, world_size: int = 1) -> None:
+    """Raise :class:`PreflightError` listing every problem of a ``drive-train-saliency`` config and its data
+    (``world_size``: the number of torchrun processes the run is split over)."""
     problems = device_problems(cfg.device)
+    problems += autocast_problems("autocast_bf16", cfg.autocast_bf16, cfg.device)
     _choice(problems, "loss", cfg.loss, SALIENCY_LOSSES)
     _choice(problems, "prior_divisor", cfg.prior_divisor, PRIOR_DIVISORS)
     for key in ("epochs", "batch_frames", "keep_checkpoints"):
         _at_least(problems, key, getattr(cfg, key))
     _at_least(problems, "num_workers", cfg.num_workers, 0)
+    _at_least(problems, "clips_per_step", cfg.clips_per_step)
     problems += saliency_model_problems(cfg.saliency)
-    data = cfg.data
+    if world_size > 1:
+        problems += world_problems(world_size, "clips_per_step", cfg.clips_per_step or world_size, None, "")
+        if cfg.saliency.options.get("norm") == "batch":
+            problems.append("saliency.options.norm=batch: BatchNorm's statistics would be each process's own under "
+                            "torchrun; use norm=group (the default)")
+    data, before = cfg.data, len(problems)
     _with_data(problems, data, prepare, {"train": data.train_split, "validation": data.val_split,
                                          "test": data.test_split})
+    if world_size > 1 and len(problems) == before and Path(data.root).exists():  # the splits read
+        from .saliency import open_split
+
+        clips = len(open_split(data, data.train_split, train=True))
+        clips = min(clips, cfg.max_train_clips or clips)
+        problems += world_problems(world_size, "clips_per_step", None, clips, "max_train_clips or the split")
     if problems:
         raise PreflightError(problems)
 
