@@ -6,9 +6,10 @@
 
 Each row is NAME=RUN[,RUN...] (run folders holding test_scores.npz, one per seed) or, with ``--sweep``, every
 configuration of a ``drive-train-baseline -m`` sweep (its runs grouped by overrides without the seed). Every row
-must be scored on the same test videos. Per protocol the table gives the mean over seeds of each metric on the
-whole test set and a 95% percentile interval of a bootstrap over seeds x test videos (each resample draws the
-seeds with replacement and one stratified draw of the videos that every seed shares):
+must be scored on the same test videos (in any order: they are aligned by video id). Per protocol the table
+gives the mean over seeds of each metric on the whole test set and a 95% percentile interval of a bootstrap
+over seeds x test videos (each resample draws the seeds with replacement and one stratified draw of the videos
+that every seed shares):
 
 * ``corrected`` (this package's definition): video AUC, the lead time at a 10% false-alarm rate, mTTA;
 * ``ustring2020`` (UString's and DSTA's code, as published on DAD, CCD and A3D): AP, mTTA, TTA@R80;
@@ -81,13 +82,33 @@ def ustring_bootstrap(dumps: list[dict], resamples: int, seed: int) -> dict[str,
                   "ci_high": float(np.percentile(v, 97.5)), "n_seeds": len(dumps)} for key, v in sampled.items()}
 
 
+def aligned(dump: dict, order: list[str]) -> dict:
+    """The dump with its clips in ``order`` (video ids): runs of different learners may list the same test
+    videos in another order (a feature folder is read by file name, a video list in its own order)."""
+    ids = [str(v) for v in dump["video_ids"]]
+    if ids == order:
+        return dump
+    position = {vid: i for i, vid in enumerate(ids)}
+    picks = [position[vid] for vid in order]
+    out = {}
+    for key, value in dump.items():
+        if isinstance(value, list) and len(value) == len(ids):
+            out[key] = [value[i] for i in picks]
+        elif isinstance(value, np.ndarray) and value.ndim >= 1 and len(value) == len(ids):
+            out[key] = value[picks]
+        else:
+            out[key] = value
+    return out
+
+
 def table(rows: dict[str, list[Path]], resamples: int, ustring_resamples: int, seed: int) -> str:
     dumps = {name: [load_dump(run / "test_scores.npz") for run in runs] for name, runs in rows.items()}
-    first = next(iter(dumps.values()))[0]
+    order = [str(v) for v in next(iter(dumps.values()))[0]["video_ids"]]
     for name, loaded in dumps.items():
         for dump in loaded:
-            if list(dump["video_ids"]) != list(first["video_ids"]):
+            if sorted(map(str, dump["video_ids"])) != sorted(order) or len(set(order)) != len(order):
                 raise SystemExit(f"error: row {name!r} was scored on other test videos than the first row")
+        dumps[name] = [aligned(dump, order) for dump in loaded]
     stats = {}
     for name, loaded in dumps.items():
         stats[name] = {protocol: hierarchical_bootstrap([RunTables(d, protocol) for d in loaded], resamples, seed)

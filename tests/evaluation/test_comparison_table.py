@@ -41,6 +41,21 @@ def test_the_table_has_every_protocol_and_the_seed_means(tmp_path):
     assert low <= high and 0.0 <= low and high <= 1.0
 
 
+def test_rows_listing_the_same_videos_in_another_order_are_aligned(tmp_path):
+    mod = load_script("comparison_table")
+    one = runs(tmp_path, "one", [0.3])[0]
+    played = noisy_played(40, seed=3, shift=0.3)
+    order = np.random.default_rng(0).permutation(len(played["labels"]))
+    shuffled = {key: ([value[i] for i in order] if isinstance(value, list) else
+                      value[order] if isinstance(value, np.ndarray) and value.ndim and len(value) == len(order)
+                      else value) for key, value in played.items()}
+    (tmp_path / "shuffled").mkdir()
+    save_scores(tmp_path / "shuffled" / "test_scores.npz", shuffled)
+    text = mod.table({"a": [one], "b": [tmp_path / "shuffled"]}, resamples=20, ustring_resamples=2, seed=0)
+    rows = [line.split(" | ")[2:] for line in text.splitlines()[2:]]
+    assert rows[0] == rows[1]  # the same clips and scores: every cell equal
+
+
 def test_rows_on_other_videos_are_refused(tmp_path):
     mod = load_script("comparison_table")
     one = runs(tmp_path, "one", [0.0])
