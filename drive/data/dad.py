@@ -188,8 +188,10 @@ class DadFeatureDataset:
             raise DatasetError(path, f"data must be (T, N, D) per clip, got {features.shape}")
         toa = int(extras["toa"]) if "toa" in extras else self.toa
         fps = float(extras["fps"]) if "fps" in extras else self.fps
-        if label and not 0 <= toa < len(features):
-            raise DatasetError(path, f"clip has {len(features)} frames; its accident step {toa} is not one of them")
+        if label and toa < 0:
+            raise DatasetError(path, f"an accident clip (labels [0, 1]) has toa {toa}; it must be a step index")
+        if label and toa >= len(features):
+            raise DatasetError(path, f"clip has {len(features)} frames, fewer than toa {toa} + 1")
         if not label and "toa" in extras and toa != -1:
             raise DatasetError(path, f"a normal clip (labels [1, 0]) has toa {toa}; it must be -1")
         if not fps > 0:

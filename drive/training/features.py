@@ -46,7 +46,7 @@ from ..vision.attention import to_tensor
 from ..vision.objects import frame_feature, roi_align
 from .preflight import PreflightError, data_problems, device_problems, saliency_model_problems
 from .rl import SaliencyStage, saliency_model
-from .saliency import DataConfig, SaliencyModelConfig, ensure_data, open_split, resolve_device
+from .saliency import DataConfig, SaliencyModelConfig, build_model, ensure_data, open_split, resolve_device
 
 log = logging.getLogger("drive.training.features")
 
@@ -137,7 +137,7 @@ def settings(cfg: FeaturesConfig) -> dict:
     """What the features depend on (the manifest compares it on every run into the same folder)."""
     backbone = asdict(cfg.saliency)
     for key in ("checkpoint", "vgg16_weights"):
-        if backbone[key]:
+        if backbone[key] and Path(backbone[key]).is_file():  # a missing file is the preflight's to report
             backbone[f"{key}_sha256"] = file_digest(backbone[key])
     if not (cfg.saliency.checkpoint or cfg.saliency.vgg16_weights):
         backbone["pretrained_here"] = {**asdict(cfg.pretrain), "seed": cfg.seed}
@@ -230,10 +230,12 @@ class FeatureWriter:
         preflight(cfg)
         self.out.mkdir(parents=True, exist_ok=True)
         self._write_manifest(complete=False)
-        # a pretraining killed half-way continues from its last epoch; a finished one is reused as it is
-        stage = SimpleNamespace(data=cfg.data, saliency=cfg.saliency, pretrain=cfg.pretrain, seed=cfg.seed,
-                                resume=True)
-        self.model = saliency_model(stage, self.out, self.device).eval()
+        if cfg.saliency.checkpoint or cfg.saliency.vgg16_weights:  # the given network, as it is
+            self.model = build_model(cfg.saliency).to(self.device).eval()
+        else:  # pretrained here; a pretraining killed half-way continues, a finished one is reused as it is
+            stage = SimpleNamespace(data=cfg.data, saliency=cfg.saliency, pretrain=cfg.pretrain, seed=cfg.seed,
+                                    resume=True)
+            self.model = saliency_model(stage, self.out, self.device).eval()
         self.dim = None
         counts = {}
         for split in _splits(cfg).values():

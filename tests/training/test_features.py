@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 
 import numpy as np
@@ -12,7 +13,14 @@ from hydra import compose, initialize_config_dir
 from drive.cli._hydra import to_schema
 from drive.cli.features import CONFIGS  # registers the schema
 from drive.data import open_dataset
-from drive.training.features import BoxConfig, FeaturesConfig, clip_stem, select_boxes, write_features
+from drive.training.features import (
+    BoxConfig,
+    FeaturesConfig,
+    clip_stem,
+    file_digest,
+    select_boxes,
+    write_features,
+)
 from drive.training.preflight import PreflightError
 from drive.training.saliency import DataConfig, SaliencyModelConfig, build_model, open_split
 from drive.vision.attention import to_tensor
@@ -119,3 +127,18 @@ def test_the_app_composes_with_the_bench_preset():
         cfg = to_schema(FeaturesConfig, compose("features_bench"))
     assert cfg.out == "data/features/bench" and cfg.data.root.endswith("bench/dada_small")
     assert cfg.saliency.checkpoint.endswith("bench/saliency/checkpoints/best.pt") and clip_stem("1/002") == "1__002"
+
+
+def test_the_vgg16_trunk_from_a_weights_file_is_a_backbone(tiny_root, tmp_path):
+    from ..vision.test_saliency_models import fake_vgg16_state_dict
+
+    weights = tmp_path / "vgg16.pth"
+    torch.save(fake_vgg16_state_dict(), weights)
+    cfg = config(tiny_root, None, tmp_path / "vgg")
+    cfg.saliency = SaliencyModelConfig(name="mlnet", vgg16_weights=str(weights))
+    cfg.data.train_split, cfg.data.val_split = "validation", None  # one small split is enough
+    summary = write_features(cfg)
+    assert summary["dim"] == 256 + 512 + 512  # MLNet's three VGG-16 taps
+    saved = json.loads((tmp_path / "vgg" / "features.json").read_text())["settings"]["backbone"]
+    assert saved["vgg16_weights_sha256"] == file_digest(weights) and "pretrained_here" not in saved
+    assert not (tmp_path / "vgg" / "saliency").exists()  # nothing pretrained: the trunk is used as it is
