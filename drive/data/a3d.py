@@ -28,11 +28,10 @@ from .errors import DatasetError
 from .features import (
     FEATURE_FOLDER,
     FeatureEntry,
+    ListedFeatureDataset,
     check_detections,
     check_features,
-    list_path,
     load_members,
-    parse_feature_list,
 )
 from .safe_pickle import load_array_pickle
 
@@ -66,7 +65,7 @@ def parse_frame_labels(path: Path, frames: int = NUM_FRAMES) -> tuple[int, int]:
     return toa
 
 
-class A3dFeatureDataset:
+class A3dFeatureDataset(ListedFeatureDataset):
     """A3D feature clips (``a3d_features``) as :class:`~drive.data.FeatureClip`, listed by
     ``vgg16_features/{train,test}.txt``.
 
@@ -77,10 +76,7 @@ class A3dFeatureDataset:
     format = "a3d_features"
 
     def __init__(self, root: str | Path, split: str = "training", num_frames: int = NUM_FRAMES, fps: float = FPS):
-        self.root, self.fps, self.num_frames = Path(root), fps, num_frames
-        self.source = str(list_path(self.root, split))
-        self.entries: list[FeatureEntry] = parse_feature_list(Path(self.source))
-        self.toas: list[int | None] = []
+        super().__init__(root, split, num_frames, fps)
         for entry in self.entries:
             folder = entry.relpath.split("/")[0]
             if folder in FOLDERS.values() and folder != FOLDERS[entry.label]:
@@ -105,13 +101,6 @@ class A3dFeatureDataset:
 
     def frame_labels_path(self, entry: FeatureEntry) -> Path:
         return self.root / "frame_labels" / f"{Path(entry.relpath).stem}.txt"
-
-    @property
-    def labels(self) -> list[int]:
-        return [entry.label for entry in self.entries]
-
-    def __len__(self) -> int:
-        return len(self.entries)
 
     def __getitem__(self, i: int) -> FeatureClip:
         entry = self.entries[i]

@@ -31,6 +31,7 @@ from .errors import DatasetError
 from .features import (
     FEATURE_FOLDER,
     FeatureEntry,
+    ListedFeatureDataset,
     check_detections,
     check_features,
     list_path,
@@ -197,7 +198,7 @@ def synthetic_paths(video: str | Path) -> dict[str, Path]:
             "boxes": root / "boxes" / folder / f"{path.stem}.npy"}
 
 
-class CcdFeatureDataset:
+class CcdFeatureDataset(ListedFeatureDataset):
     """CCD feature clips (``ccd_features``), one ``.npz`` per clip, listed by ``vgg16_features/{train,test}.txt``.
 
     Opening checks every list line: its file exists and its one-hot ``labels`` agree with the list's label. The
@@ -208,11 +209,8 @@ class CcdFeatureDataset:
 
     def __init__(self, root: str | Path, split: str = "training", toa: int | None = None,
                  num_frames: int = NUM_FRAMES, fps: float = FPS):
-        self.root, self.fps, self.num_frames = Path(root), fps, num_frames
-        self.source = str(list_path(self.root, split))
-        self.entries: list[FeatureEntry] = parse_feature_list(Path(self.source))
+        super().__init__(root, split, num_frames, fps)
         accident = None
-        self.toas: list[int | None] = []
         for entry in self.entries:
             path = self.path(entry)
             if not path.is_file():
@@ -229,13 +227,6 @@ class CcdFeatureDataset:
 
     def path(self, entry: FeatureEntry) -> Path:
         return self.root / FEATURE_FOLDER / entry.relpath
-
-    @property
-    def labels(self) -> list[int]:
-        return [entry.label for entry in self.entries]
-
-    def __len__(self) -> int:
-        return len(self.entries)
 
     def __getitem__(self, i: int) -> FeatureClip:
         entry = self.entries[i]

@@ -127,3 +127,21 @@ def check_detections(path: Path | str, detections: np.ndarray, features: np.ndar
     if not np.isfinite(detections).all():
         raise DatasetError(path, "detections hold NaN or inf values")
     return detections
+
+
+class ListedFeatureDataset:
+    """What the list-based feature readers (CCD, A3D) share: the split's list of clips, their labels, the count.
+    A subclass checks each entry's files in its own ``__init__`` after this one and reads a clip on access."""
+
+    def __init__(self, root: str | Path, split: str, num_frames: int, fps: float):
+        self.root, self.fps, self.num_frames = Path(root), fps, num_frames
+        self.source = str(list_path(self.root, split))
+        self.entries: list[FeatureEntry] = parse_feature_list(Path(self.source))
+        self.toas: list[int | None] = []
+
+    @property
+    def labels(self) -> list[int]:
+        return [entry.label for entry in self.entries]
+
+    def __len__(self) -> int:
+        return len(self.entries)
