@@ -85,7 +85,11 @@ class UString(nn.Module):
         self.aggregate = TemporalSelfAttention(2 * hidden)
         self.video_head = Head(2 * hidden, dropout=(cfg.dropout, 0.0))
 
-    def forward(self, batch: FeatureBatch) -> dict[str, torch.Tensor]:
+    def forward(self, batch: FeatureBatch, draws: int | None = None) -> dict[str, torch.Tensor]:
+        """``draws`` weight draws of the Bayesian predictor (default: ``bayes_samples`` in training, none in
+        evaluation, which uses the posterior means); with draws the output also holds them (``draws``,
+        (S, B, T, 2)), the epistemic uncertainty and the variational term."""
+        draws = (self.cfg.bayes_samples if self.training else 0) if draws is None else draws
         x = self.embed(batch.features)
         b, t = batch.mask.shape
         h = x.new_zeros(b, self.num_objects, self.cfg.hidden_dim)
@@ -101,20 +105,19 @@ class UString(nn.Module):
             states.append(torch.cat([h.mean(1), h.max(1).values], dim=-1))
         flat = torch.stack(latents, 1)  # (B, T, N * Z): the predictor does not feed the recurrence
         out = {"video_logits": self.video_head(self.aggregate(torch.stack(states, 1), batch.mask))}
-        if not self.training:
+        if not draws:
             out["logits"] = self.predictor(flat, sample=False)
             return out
-        # Bayes by backprop: bayes_samples weight draws, each shared by the batch's steps (UString draws anew at
-        # every step; one draw per batch gives the same expected loss at a 1/T of the cost); the variational
-        # term is counted once per step, as UString sums it over the steps
-        draws, kl = [], flat.new_zeros(())
-        for _ in range(self.cfg.bayes_samples):
-            draws.append(self.predictor(flat, sample=True))
-            kl = kl + t * (self.predictor.log_posterior() - self.predictor.log_prior()) / self.cfg.bayes_samples
-        draws = torch.stack(draws)  # (S, B, T, 2)
-        s_count = len(draws)
-        _, epistemic = uncertainties(torch.softmax(draws, -1).reshape(s_count, b * t, 2))
-        out.update(logits=draws.mean(0), epistemic=epistemic.view(b, t), kl=kl)
+        # Bayes by backprop: weight draws, each shared by the batch's steps (UString draws anew at every step;
+        # one draw per batch gives the same expected loss at a 1/T of the cost); the variational term is counted
+        # once per step, as UString sums it over the steps
+        sampled, kl = [], flat.new_zeros(())
+        for _ in range(draws):
+            sampled.append(self.predictor(flat, sample=True))
+            kl = kl + t * (self.predictor.log_posterior() - self.predictor.log_prior()) / draws
+        sampled = torch.stack(sampled)  # (S, B, T, 2)
+        _, epistemic = uncertainties(torch.softmax(sampled, -1).reshape(draws, b * t, 2))
+        out.update(logits=sampled.mean(0), draws=sampled, epistemic=epistemic.view(b, t), kl=kl)
         return out
 
     def losses(self, batch: FeatureBatch, out: dict, context: dict) -> dict[str, torch.Tensor]:
@@ -128,30 +131,16 @@ class UString(nn.Module):
     @torch.no_grad()
     def uncertainty(self, batch: FeatureBatch, samples: int = 10, generator_seed: int = 0) -> dict[str, torch.Tensor]:
         """Mean accident probability (B, T) and aleatoric/epistemic uncertainty (B, T) over ``samples`` weight
-        draws, from a fixed seed (the global generator's state is restored afterwards)."""
+        draws (no dropout), from a fixed seed (the global generator's state is restored afterwards)."""
+        was = self.training
         state = torch.random.get_rng_state()
         torch.manual_seed(generator_seed)
         try:
-            was = self.training
-            self.train()
-            for module in self.modules():  # draws of the Bayesian layers only: no dropout
-                if isinstance(module, nn.Dropout):
-                    module.eval()
-            probs = []
-            for _ in range(samples):
-                probs.append(torch.softmax(self._sampled_logits(batch), -1))
-            self.train(was)
+            self.eval()
+            p = torch.softmax(self(batch, draws=samples)["draws"], -1)  # (S, B, T, 2)
         finally:
             torch.random.set_rng_state(state)
-        p = torch.stack(probs)  # (S, B, T, 2)
+            self.train(was)
         s, b, t, _ = p.shape
         aleatoric, epistemic = uncertainties(p.reshape(s, b * t, 2))
         return {"score": p[..., 1].mean(0), "aleatoric": aleatoric.view(b, t), "epistemic": epistemic.view(b, t)}
-
-    def _sampled_logits(self, batch: FeatureBatch) -> torch.Tensor:
-        saved = self.cfg.bayes_samples
-        self.cfg.bayes_samples = 1
-        try:
-            return self.forward(batch)["logits"]
-        finally:
-            self.cfg.bayes_samples = saved

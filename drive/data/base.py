@@ -368,18 +368,25 @@ class VideoClipDataset(Dataset, ABC):
         return {"kinematics": load_kinematics(path, int(indices[-1]) + 1)[indices]}
 
 
-def load_kinematics(path: Path, frames: int | None = None) -> np.ndarray:
-    """A kinematics file: a 2-D float32 ``.npy`` of ``KINEMATICS_WIDTH`` columns, finite, with at least
+def _per_frame_array(path: Path, frames: int | None, shape: str, fits) -> np.ndarray:
+    """A float32 ``.npy`` of one row per video frame whose shape ``fits`` (described as ``shape``), with at least
     ``frames`` rows; anything else is a :class:`DatasetError`."""
     try:
         values = np.load(path, allow_pickle=False)
     except (OSError, ValueError, EOFError) as err:
         raise DatasetError(path, f"not a readable .npy array: {err}") from None
-    if values.ndim != 2 or values.shape[1] != KINEMATICS_WIDTH or values.dtype != np.float32:
-        raise DatasetError(path, f"expected a (frames, {KINEMATICS_WIDTH}) float32 array, got {values.shape} "
-                                 f"{values.dtype}")
+    if not fits(values) or values.dtype != np.float32:
+        raise DatasetError(path, f"expected a {shape} float32 array, got {values.shape} {values.dtype}")
     if frames is not None and len(values) < frames:
         raise DatasetError(path, f"has {len(values)} rows but frame {frames - 1} needs row {frames}")
+    return values
+
+
+def load_kinematics(path: Path, frames: int | None = None) -> np.ndarray:
+    """A kinematics file: a 2-D float32 ``.npy`` of ``KINEMATICS_WIDTH`` columns, finite, with at least
+    ``frames`` rows; anything else is a :class:`DatasetError`."""
+    values = _per_frame_array(path, frames, f"(frames, {KINEMATICS_WIDTH})", lambda v: v.ndim == 2
+                              and v.shape[1] == KINEMATICS_WIDTH)
     if not np.isfinite(values).all():
         row = int(np.flatnonzero(~np.isfinite(values).all(axis=1))[0])
         raise DatasetError(path, f"row {row} (frame {row}) holds NaN or inf values")
@@ -392,15 +399,8 @@ def load_boxes(path: Path, frames: int | None = None, size: tuple[int, int] | No
     0 <= score <= 1, x1 <= x2, y1 <= y2, a class id of ``BOX_CLASSES`` and, given the frame ``size`` = (H, W),
     to lie inside [0, W] x [0, H]; a row with score 0 is all zeros. Anything else is a :class:`DatasetError`
     naming the first bad frame and road user."""
-    try:
-        values = np.load(path, allow_pickle=False)
-    except (OSError, ValueError, EOFError) as err:
-        raise DatasetError(path, f"not a readable .npy array: {err}") from None
-    if values.ndim != 3 or values.shape[2] != BOX_WIDTH or values.dtype != np.float32:
-        raise DatasetError(path, f"expected a (frames, road users, {BOX_WIDTH}) float32 array, got {values.shape} "
-                                 f"{values.dtype}")
-    if frames is not None and len(values) < frames:
-        raise DatasetError(path, f"has {len(values)} rows but frame {frames - 1} needs row {frames}")
+    values = _per_frame_array(path, frames, f"(frames, road users, {BOX_WIDTH})", lambda v: v.ndim == 3
+                              and v.shape[2] == BOX_WIDTH)
 
     def first(bad: np.ndarray, what: str) -> None:
         if bad.any():

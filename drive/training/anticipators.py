@@ -118,6 +118,10 @@ class BaselineWorkspace(Workspace):
 
     kind = "baseline"
 
+    def __init__(self, cfg, run_dir, writer=None):
+        super().__init__(cfg, run_dir, writer)
+        self.opened: dict[str, object] = {}  # split -> reader
+
     def preflight(self) -> None:
         cfg = self.cfg
         problems = device_problems(cfg.device) + config_problems(cfg.baseline)
@@ -146,7 +150,11 @@ class BaselineWorkspace(Workspace):
         self.device = resolve_device(cfg.device)
 
     def _open(self, split: str):
-        return open_dataset(self.cfg.data.root, self.cfg.data.format, split)
+        """The split's reader, opened once: the preflight's and the run's are the same object (opening a list
+        reader checks every listed file)."""
+        if split not in self.opened:
+            self.opened[split] = open_dataset(self.cfg.data.root, self.cfg.data.format, split)
+        return self.opened[split]
 
     def _data_problems(self) -> list[str]:
         data = self.cfg.data
@@ -189,7 +197,8 @@ class BaselineWorkspace(Workspace):
         if test is not None:
             self.splits["test"] = FeatureSplit(limit_clips(test, cfg.train.max_test_clips), frame_size)
         first = self.splits["train"].item(0)["features"]
-        self.model = build_baseline(cfg.baseline, first.shape[-1], first.shape[1] - 1).to(self.device)
+        self.feature_dim, self.num_objects = int(first.shape[-1]), int(first.shape[1] - 1)
+        self.model = build_baseline(cfg.baseline, self.feature_dim, self.num_objects).to(self.device)
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=cfg.train.lr,
                                           weight_decay=cfg.train.weight_decay)
         self.attc = 0.0  # AdaLEA: the previous epoch's validation ATTC (seconds)
@@ -258,9 +267,8 @@ class BaselineWorkspace(Workspace):
         return metrics, played
 
     def model_state(self, epoch: int) -> dict:
-        first = self.splits["train"].item(0)["features"]
         return {"baseline": self.model.state_dict(), "baseline_config": asdict(self.cfg.baseline),
-                "feature_dim": int(first.shape[-1]), "num_objects": int(first.shape[1] - 1)}
+                "feature_dim": self.feature_dim, "num_objects": self.num_objects}
 
     def loop_state(self) -> dict:
         return {"optimizer": self.optimizer.state_dict(), "attc": self.attc}

@@ -95,7 +95,9 @@ class FeaturesConfig:
     deterministic: bool = True
 
 
-def preflight(cfg: FeaturesConfig) -> None:
+def preflight(cfg: FeaturesConfig) -> dict:
+    """Check the config, the data, the boxes and the output folder before any compute; return the run's
+    :func:`settings` (computed once: it hashes the backbone's weights file)."""
     problems = device_problems(cfg.device)
     if cfg.boxes.source not in SOURCES:
         problems.append(f"boxes.source={cfg.boxes.source!r} is unknown; choose one of {', '.join(SOURCES)}")
@@ -114,10 +116,13 @@ def preflight(cfg: FeaturesConfig) -> None:
         problems.append(f"dtype={cfg.dtype!r} must be float16 or float32")
     if cfg.saliency.checkpoint or cfg.saliency.vgg16_weights:
         problems += saliency_model_problems(cfg.saliency, needs_maps=False)
-    problems += _out_problems(cfg)
+    wanted = settings(cfg)
+    problems += _out_problems(cfg, wanted)
     if not problems:
         ensure_data(cfg.data)
         problems += data_problems(cfg.data, _splits(cfg))
+    if not problems and cfg.boxes.source == "file":
+        problems += _detection_problems(cfg)
     if not problems and cfg.boxes.source == "synthetic":
         clip = open_split(cfg.data, cfg.data.train_split, maps=False)[0]
         if "boxes" not in clip.meta:
@@ -126,6 +131,19 @@ def preflight(cfg: FeaturesConfig) -> None:
                             "dataset generated before); for real data use boxes.source=file")
     if problems:
         raise PreflightError(problems)
+    return wanted
+
+
+def _detection_problems(cfg: FeaturesConfig) -> list[str]:
+    """Every video of the configured splits needs its ``<detections>/<video_id>.npy``."""
+    folder, problems = Path(cfg.boxes.detections), []
+    for split in _splits(cfg).values():
+        records = open_split(cfg.data, split, maps=False).records
+        missing = [r.video_id for r in records if not (folder / f"{r.video_id}.npy").is_file()]
+        if missing:
+            problems.append(f"boxes.detections={folder}: no detections for {len(missing)} of the {len(records)} "
+                            f"{split} videos, e.g. {folder / missing[0]}.npy")
+    return problems
 
 
 def _splits(cfg: FeaturesConfig) -> dict[str, str]:
@@ -153,7 +171,7 @@ def file_digest(path: str | Path) -> str:
     return digest.hexdigest()
 
 
-def _out_problems(cfg: FeaturesConfig) -> list[str]:
+def _out_problems(cfg: FeaturesConfig, wanted: dict) -> list[str]:
     out = Path(cfg.out)
     if not out.exists() or (out.is_dir() and not any(out.iterdir())):
         return []
@@ -167,7 +185,6 @@ def _out_problems(cfg: FeaturesConfig) -> list[str]:
         saved = json.loads(manifest.read_text())["settings"]
     except (OSError, ValueError, KeyError, TypeError) as err:
         return [f"{manifest}: unreadable ({err}); choose another out= or delete the folder"]
-    wanted = settings(cfg)
     differs = sorted(k for k in set(saved) | set(wanted) if saved.get(k) != wanted.get(k))
     if differs:
         return [f"out={out} holds features made with other settings ({', '.join(differs)} differ); choose another "
@@ -227,7 +244,7 @@ class FeatureWriter:
     def run(self) -> dict:
         cfg = self.cfg
         seed_everything(cfg.seed, cfg.deterministic)
-        preflight(cfg)
+        self.settings = preflight(cfg)
         self.out.mkdir(parents=True, exist_ok=True)
         self._write_manifest(complete=False)
         if cfg.saliency.checkpoint or cfg.saliency.vgg16_weights:  # the given network, as it is
@@ -251,7 +268,7 @@ class FeatureWriter:
 
     def _write_manifest(self, complete: bool, summary: dict | None = None) -> None:
         atomic_write_text(self.out / MANIFEST, json.dumps(
-            {"settings": settings(self.cfg), "complete": complete, **({"summary": summary} if summary else {})},
+            {"settings": self.settings, "complete": complete, **({"summary": summary} if summary else {})},
             indent=2))
 
     def _split(self, split: str) -> dict:

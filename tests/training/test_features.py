@@ -105,6 +105,11 @@ def test_other_settings_or_a_foreign_folder_are_refused_before_compute(written, 
     assert sorted(p.name for p in foreign.iterdir()) == ["notes.txt"]
     with pytest.raises(PreflightError, match="boxes.detections=DIR"):
         write_features(config(tiny_root, tiny_saliency, tmp_path / "x", source="file"))
+    (tmp_path / "empty_detections").mkdir()
+    with pytest.raises(PreflightError, match="no detections for 6 of the 6 training videos"):
+        write_features(config(tiny_root, tiny_saliency, tmp_path / "y", source="file",
+                              detections=str(tmp_path / "empty_detections")))
+    assert not (tmp_path / "y").exists()
 
 
 def test_user_detections_give_the_same_files_as_the_ground_truth(written, tiny_root, tiny_saliency, tmp_path):
