@@ -2,11 +2,12 @@
 """The comparison table: DRIVE and the feature anticipators on the same test videos, under three protocols.
 
     python scripts/comparison_table.py --sweep multirun/baseline/<stamp> \
-        "DRIVE (sac_rae)=outputs/bench/diag/drive_u1b256" [--resamples 1000] [--out table.md]
+        "DRIVE (sac_rae)=outputs/bench/diag/drive_u1b256" [--resamples 1000] [--costs] [--out table.md]
 
 Each row is NAME=RUN[,RUN...] (run folders holding test_scores.npz, one per seed) or, with ``--sweep``, every
-configuration of a ``drive-train-baseline -m`` sweep (its runs grouped by overrides without the seed). Every row
-must be scored on the same test videos (in any order: they are aligned by video id). Per protocol the table
+configuration of a ``drive-train-baseline -m`` or ``drive-train -m`` sweep (its runs grouped by overrides
+without the seed). Every row must be scored on the same test videos (in any order: they are aligned by video
+id). ``--costs`` adds what each row's runs spent: epochs, env steps and wall minutes per run. Per protocol the table
 gives the mean over seeds of each metric on the whole test set and a 95% percentile interval of a bootstrap
 over seeds x test videos (each resample draws the seeds with replacement and one stratified draw of the videos
 that every seed shares):
@@ -126,6 +127,30 @@ def table(rows: dict[str, list[Path]], resamples: int, ustring_resamples: int, s
     return "\n".join(lines) + "\n"
 
 
+def costs(rows: dict[str, list[Path]]) -> str:
+    """What each row's runs spent, from their ``results.json``: epochs trained, env steps (training transitions,
+    where the run records them) and wall minutes per run (mean, then the range over its seeds)."""
+    import json
+
+    lines = ["| row | seeds | epochs per run | env steps per run | wall minutes per run |", "|---|---|---|---|---|"]
+    for name, runs in rows.items():
+        results = []
+        for run in runs:
+            path = run / "results.json"
+            try:
+                results.append(json.loads(path.read_text()))
+            except (OSError, ValueError) as error:
+                raise SystemExit(f"error: row {name!r}: {path}: {error}") from None
+        epochs = sorted({len(r.get("history", [])) for r in results})
+        steps = [r["history"][-1].get("env_steps") for r in results if r.get("history")]
+        minutes = [r["wall_seconds"] / 60 for r in results if "wall_seconds" in r]
+        step_text = (f"{np.mean(steps):,.0f}" if steps and None not in steps else "not recorded")
+        minute_text = (f"{np.mean(minutes):.1f} ({min(minutes):.1f}-{max(minutes):.1f})" if len(minutes) > 1 else
+                       f"{minutes[0]:.1f}" if minutes else "not recorded")
+        lines.append(f"| {name} | {len(runs)} | {', '.join(map(str, epochs))} | {step_text} | {minute_text} |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("rows", nargs="*", help="NAME=RUN[,RUN...]: run folders, one per seed")
@@ -133,12 +158,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--resamples", type=int, default=1000)
     parser.add_argument("--ustring-resamples", type=int, default=200)
     parser.add_argument("--bootstrap-seed", type=int, default=0)
+    parser.add_argument("--costs", action="store_true",
+                        help="also a table of each row's epochs, env steps and wall minutes per run")
     parser.add_argument("--out", type=Path, default=None, help="also write the markdown here")
     args = parser.parse_args(argv)
     rows = parse_rows(args.rows, args.sweep)
     if not rows:
         parser.error("give rows (NAME=RUN[,RUN...]) or --sweep")
     text = table(rows, args.resamples, args.ustring_resamples, args.bootstrap_seed)
+    if args.costs:
+        text += "\n" + costs(rows)
     print(text, end="")
     if args.out is not None:
         atomic_write_text(args.out, text)

@@ -308,6 +308,8 @@ class RLWorkspace(EnvWorkspace):
         else:
             reward = _reinforce_epoch(cfg, self.env, self.agent, self.splits["train"], self.writer)
         numbers = {"train_reward": reward, "updates": self.agent.updates}
+        if self.buffer is not None:  # transitions collected so far, over every process
+            numbers["env_steps"] = self.transitions * here.size
         if check is not None:
             numbers["replica_checks"] = self.replica_checks
         return numbers

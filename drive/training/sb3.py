@@ -1,12 +1,16 @@
 """``drive-train algo=ppo|td3|sac_sb3|dqn``: Stable-Baselines3's learners in the DashCam environment, on the run
 skeleton every learner shares (``pip install -e ".[baselines]"``).
 
-SB3 trains on the gymnasium :class:`~drive.env.DashCamEnv` over the training clips, through the views of
-:mod:`drive.env.wrappers`: PPO, TD3 and SAC act on the continuous ``[score, x, y]``; DQN on a
+SB3 trains on the training clips through :class:`~drive.env.vec.BatchVecEnv`: the ``train.env_batch`` clips of
+the batched environment DRIVE's agent plays, as SB3's vectorised environments, so one saliency forward serves
+the whole batch. PPO, TD3 and SAC act on the continuous ``[score, x, y]``; DQN on an
 :class:`~drive.env.wrappers.ActionGrid` (score levels x fixations). SB3's policies are feed-forward (DRIVE's
 accident head has an LSTM cell, which none of these has): ``algo.sb3.frame_stack`` k > 1 shows them the last k
-states instead. Validation and test play the policy deterministically through DRIVE's own episodes and metrics
-(:func:`drive.training.rl.score_policy`), so the rows compare with DRIVE's agent's.
+states instead. Off-policy learners take one gradient step per batched env step (SB3's ``train_freq=1``,
+``gradient_steps=1``, counted in steps of the vectorised env); PPO's rollout is ``algo.sb3.n_steps`` transitions
+in all, ``n_steps / env_batch`` per clip slot (rounded up). Validation and test play the policy
+deterministically through DRIVE's own episodes and metrics (:func:`drive.training.rl.score_policy`), so the rows
+compare with DRIVE's agent's.
 
 Checkpoints hold SB3's own saved model (its zip, as bytes). A resumed run continues from the epoch's weights,
 but SB3's replay or rollout buffer and its position in the episodes are not kept, so it does not end with the
@@ -18,16 +22,17 @@ from __future__ import annotations
 import io
 import logging
 
-import gymnasium as gym
+import math
+
 import numpy as np
 import torch
 
-from ..env import DashCamEnv
-from ..env.wrappers import ActionGrid, DiscreteActions, FrameStack, stack_states
+from ..env.wrappers import ActionGrid, stack_states
 from .algo import SB3_CLASSES
 from .rl import EnvWorkspace, score_policy
 
 log = logging.getLogger("drive.training")
+
 
 def sb3_problems(algo: str) -> list[str]:
     """What keeps ``algo`` from running: Stable-Baselines3 not installed."""
@@ -38,35 +43,19 @@ def sb3_problems(algo: str) -> list[str]:
     return []
 
 
-class _RewardLog(gym.Wrapper):
-    """Keeps the rewards SB3 collects, so each epoch reports its mean as DRIVE's loop does."""
-
-    def __init__(self, env: gym.Env):
-        super().__init__(env)
-        self.rewards: list[float] = []
-
-    def step(self, action):
-        out = self.env.step(action)
-        self.rewards.append(float(out[1]))
-        return out
-
-
 class SB3Workspace(EnvWorkspace):
     """One of SB3's PPO, TD3, SAC or DQN (``cfg.algo.name``) on the DashCam environment."""
 
     def setup(self, resumed: dict | None) -> None:
         import stable_baselines3
 
+        from ..env.vec import BatchVecEnv
+
         cfg, opts = self.cfg, self.cfg.algo.sb3
         self.setup_env(resumed, autoreset=True)
         self.discrete = cfg.algo.name == "dqn"
         self.grid = ActionGrid(opts.score_bins, tuple(opts.grid)) if self.discrete else None
-        env: gym.Env = DashCamEnv(self.splits["train"], self.observer, cfg.env, device=str(self.device))
-        if opts.frame_stack > 1:
-            env = FrameStack(env, opts.frame_stack)
-        if self.discrete:
-            env = DiscreteActions(env, opts.score_bins, tuple(opts.grid))
-        self.gym_env = _RewardLog(env)
+        self.vec_env = BatchVecEnv(self.env, opts.frame_stack, self.grid)
         self.model_class = getattr(stable_baselines3, SB3_CLASSES[cfg.algo.name])
         if resumed is not None:
             self.load_model(resumed)
@@ -77,18 +66,19 @@ class SB3Workspace(EnvWorkspace):
         kwargs = {"learning_rate": opts.learning_rate, "gamma": opts.gamma,
                   "policy_kwargs": {"net_arch": list(opts.net_arch)}}
         if cfg.algo.name == "ppo":
-            kwargs.update(n_steps=opts.n_steps, batch_size=opts.batch_size)
+            kwargs.update(n_steps=max(1, math.ceil(opts.n_steps / self.vec_env.num_envs)),
+                          batch_size=opts.batch_size)
         else:
             kwargs.update(batch_size=opts.batch_size, learning_starts=opts.learning_starts,
                           buffer_size=opts.buffer_size)
-        self.model = self.model_class("MlpPolicy", self.gym_env, seed=cfg.seed, device=str(self.device), verbose=0,
+        self.model = self.model_class("MlpPolicy", self.vec_env, seed=cfg.seed, device=str(self.device), verbose=0,
                                       **kwargs)
 
     def train_epoch(self, epoch: int) -> dict:
-        self.gym_env.rewards.clear()
+        self.vec_env.rewards.clear()
         transitions = self.steps_per_epoch * self.cfg.train.env_batch  # about one pass over the training clips
         self.model.learn(total_timesteps=transitions, reset_num_timesteps=False, progress_bar=False)
-        rewards = self.gym_env.rewards
+        rewards = self.vec_env.rewards
         if self.writer is not None and rewards:
             self.writer.add_scalar("train/reward", float(np.mean(rewards)), self.model.num_timesteps)
         return {"train_reward": float(np.mean(rewards)) if rewards else float("nan"),
@@ -115,4 +105,4 @@ class SB3Workspace(EnvWorkspace):
 
     def load_model(self, payload: dict) -> None:
         data = io.BytesIO(payload["sb3_model"].numpy().tobytes())
-        self.model = self.model_class.load(data, env=self.gym_env, device=str(self.device))
+        self.model = self.model_class.load(data, env=self.vec_env, device=str(self.device))

@@ -91,7 +91,7 @@ class TabularWorkspace(EnvWorkspace):
                 self.writer.add_scalar("train/epsilon", agent.epsilon(), agent.updates)
                 self.writer.add_scalar("loss/td_error", errors[-1], agent.updates)
         return {"train_reward": float(np.mean(rewards)), "td_error": float(np.mean(errors)),
-                "epsilon": agent.epsilon(), "updates": agent.updates}
+                "epsilon": agent.epsilon(), "updates": agent.updates, "env_steps": agent.transitions}
 
     def score(self, split: str) -> tuple[dict, dict]:
         def policy(obs, hidden):

@@ -68,3 +68,22 @@ def test_rows_on_other_videos_are_refused(tmp_path):
         mod.main([f"a={one[0]}", f"b={other}", "--resamples", "10", "--ustring-resamples", "2"])
     with pytest.raises(SystemExit, match="test_scores.npz is missing"):
         mod.main([f"a={tmp_path / 'nowhere'}"])
+
+
+def test_the_cost_table_gives_each_rows_epochs_env_steps_and_minutes(tmp_path):
+    import json
+
+    mod = load_script("comparison_table")
+    a, b = runs(tmp_path, "learner", [0.2, 0.3])
+    old = runs(tmp_path, "old", [0.1])[0]
+    for path, seconds in ((a, 600.0), (b, 900.0)):
+        history = [{"epoch": 1, "env_steps": 48000}, {"epoch": 2, "env_steps": 96000}]
+        (path / "results.json").write_text(json.dumps({"history": history, "wall_seconds": seconds}))
+    (old / "results.json").write_text(json.dumps({"history": [{"epoch": 1, "updates": 10}], "wall_seconds": 60.0}))
+    text = mod.costs({"learner": [a, b], "old": [old]})
+    lines = {line.split(" | ")[0].strip("| "): line.strip("| ").split(" | ") for line in text.splitlines()[2:]}
+    assert lines["learner"] == ["learner", "2", "2", "96,000", "12.5 (10.0-15.0)"]
+    assert lines["old"] == ["old", "1", "1", "not recorded", "1.0"]
+    (old / "results.json").write_text("{not json")
+    with pytest.raises(SystemExit, match="results.json"):
+        mod.costs({"old": [old]})
