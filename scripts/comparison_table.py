@@ -2,12 +2,13 @@
 """The comparison table: DRIVE and the feature anticipators on the same test videos, under three protocols.
 
     python scripts/comparison_table.py --sweep multirun/baseline/<stamp> \
-        "DRIVE (sac_rae)=outputs/bench/diag/drive_u1b256" [--resamples 1000] [--costs] [--out table.md]
+        "DRIVE (sac_rae)=outputs/bench/diag/drive_u1b256" [--resamples 1000] [--reference NAME] [--costs] [--out table.md]
 
 Each row is NAME=RUN[,RUN...] (run folders holding test_scores.npz, one per seed) or, with ``--sweep``, every
 configuration of a ``drive-train-baseline -m`` or ``drive-train -m`` sweep (its runs grouped by overrides
 without the seed). Every row must be scored on the same test videos (in any order: they are aligned by video
-id). ``--costs`` adds what each row's runs spent: epochs, env steps and wall minutes per run. Per protocol the table
+id). ``--reference NAME`` adds each row minus that row under ``corrected`` (a paired bootstrap over seeds x the
+same video draws); ``--costs`` adds what each row's runs spent: epochs, env steps and wall minutes per run. Per protocol the table
 gives the mean over seeds of each metric on the whole test set and a 95% percentile interval of a bootstrap
 over seeds x test videos (each resample draws the seeds with replacement and one stratified draw of the videos
 that every seed shares):
@@ -30,7 +31,7 @@ import numpy as np
 from drive.data.video import atomic_write_text
 from drive.evaluation.protocols import evaluate
 from drive.evaluation.report import load_dump
-from drive.evaluation.sweeps import RunTables, hierarchical_bootstrap, runs_by_configuration
+from drive.evaluation.sweeps import RunTables, hierarchical_bootstrap, paired_bootstrap, runs_by_configuration
 
 COLUMNS = {
     "corrected": (("auc_video", "video AUC", "{:.3f}"), ("tta_fpr10", "TTA@FPR10 s", "{:.2f}"),
@@ -102,7 +103,8 @@ def aligned(dump: dict, order: list[str]) -> dict:
     return out
 
 
-def table(rows: dict[str, list[Path]], resamples: int, ustring_resamples: int, seed: int) -> str:
+def load_rows(rows: dict[str, list[Path]]) -> dict[str, list[dict]]:
+    """Every row's test score dumps, their clips in the first row's order; a row scored on other videos is refused."""
     dumps = {name: [load_dump(run / "test_scores.npz") for run in runs] for name, runs in rows.items()}
     order = [str(v) for v in next(iter(dumps.values()))[0]["video_ids"]]
     for name, loaded in dumps.items():
@@ -110,6 +112,31 @@ def table(rows: dict[str, list[Path]], resamples: int, ustring_resamples: int, s
             if sorted(map(str, dump["video_ids"])) != sorted(order) or len(set(order)) != len(order):
                 raise SystemExit(f"error: row {name!r} was scored on other test videos than the first row")
         dumps[name] = [aligned(dump, order) for dump in loaded]
+    return dumps
+
+
+def differences(dumps: dict[str, list[dict]], reference: str, resamples: int, seed: int) -> str:
+    """Each row minus ``reference`` under ``corrected``: video AUC and TTA@FPR10, with the paired bootstrap's 95%
+    interval over seeds x shared video draws and the share of resamples where the row is ahead."""
+    if reference not in dumps:
+        raise SystemExit(f"error: --reference {reference!r} is not a row (rows: {', '.join(dumps)})")
+    base = [RunTables(d, "corrected") for d in dumps[reference]]
+    lines = [f"| row minus {reference} (corrected) | video AUC | P(ahead) | TTA@FPR10 s | P(ahead) |",
+             "|---|---|---|---|---|"]
+    for name, loaded in dumps.items():
+        if name == reference:
+            continue
+        diff = paired_bootstrap([RunTables(d, "corrected") for d in loaded], base, resamples, seed)
+        cells = []
+        for key, fmt in (("auc_video", "{:+.3f}"), ("tta_fpr10", "{:+.2f}")):
+            d = diff[key]
+            cells += [f"{fmt.format(d['diff'])} [{fmt.format(d['ci_low'])}, {fmt.format(d['ci_high'])}]",
+                      f"{d['p_a_better']:.3f}"]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def table(dumps: dict[str, list[dict]], resamples: int, ustring_resamples: int, seed: int) -> str:
     stats = {}
     for name, loaded in dumps.items():
         stats[name] = {protocol: hierarchical_bootstrap([RunTables(d, protocol) for d in loaded], resamples, seed)
@@ -158,6 +185,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--resamples", type=int, default=1000)
     parser.add_argument("--ustring-resamples", type=int, default=200)
     parser.add_argument("--bootstrap-seed", type=int, default=0)
+    parser.add_argument("--reference", default=None,
+                        help="also each row minus this row (paired bootstrap, corrected: video AUC, TTA@FPR10)")
     parser.add_argument("--costs", action="store_true",
                         help="also a table of each row's epochs, env steps and wall minutes per run")
     parser.add_argument("--out", type=Path, default=None, help="also write the markdown here")
@@ -165,7 +194,10 @@ def main(argv: list[str] | None = None) -> int:
     rows = parse_rows(args.rows, args.sweep)
     if not rows:
         parser.error("give rows (NAME=RUN[,RUN...]) or --sweep")
-    text = table(rows, args.resamples, args.ustring_resamples, args.bootstrap_seed)
+    dumps = load_rows(rows)
+    text = table(dumps, args.resamples, args.ustring_resamples, args.bootstrap_seed)
+    if args.reference is not None:
+        text += "\n" + differences(dumps, args.reference, args.resamples, args.bootstrap_seed)
     if args.costs:
         text += "\n" + costs(rows)
     print(text, end="")

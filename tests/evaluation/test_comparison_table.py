@@ -51,9 +51,23 @@ def test_rows_listing_the_same_videos_in_another_order_are_aligned(tmp_path):
                       else value) for key, value in played.items()}
     (tmp_path / "shuffled").mkdir()
     save_scores(tmp_path / "shuffled" / "test_scores.npz", shuffled)
-    text = mod.table({"a": [one], "b": [tmp_path / "shuffled"]}, resamples=20, ustring_resamples=2, seed=0)
+    dumps = mod.load_rows({"a": [one], "b": [tmp_path / "shuffled"]})
+    text = mod.table(dumps, resamples=20, ustring_resamples=2, seed=0)
     rows = [line.split(" | ")[2:] for line in text.splitlines()[2:]]
     assert rows[0] == rows[1]  # the same clips and scores: every cell equal
+    same = mod.differences(dumps, "a", resamples=20, seed=0).splitlines()[2].strip("| ").split(" | ")
+    assert same == ["b", "+0.000 [+0.000, +0.000]", "0.000", "+0.00 [+0.00, +0.00]", "0.000"]
+
+
+def test_the_differences_are_paired_and_name_the_better_row(tmp_path):
+    mod = load_script("comparison_table")
+    dumps = mod.load_rows({"weak": runs(tmp_path, "weak", [0.0, 0.0]), "strong": runs(tmp_path, "strong", [0.8, 0.8])})
+    line = mod.differences(dumps, "weak", resamples=200, seed=0).splitlines()[2].strip("| ").split(" | ")
+    auc, low_high = line[1].split(" [")
+    low, high = map(float, low_high.rstrip("]").split(", "))
+    assert line[0] == "strong" and float(auc) > 0 and 0 < low <= float(auc) <= high and float(line[2]) == 1.0
+    with pytest.raises(SystemExit, match="--reference 'nobody' is not a row"):
+        mod.differences(dumps, "nobody", resamples=10, seed=0)
 
 
 def test_rows_on_other_videos_are_refused(tmp_path):
