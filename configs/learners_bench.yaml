@@ -1,10 +1,12 @@
 # The other learners on the learning benchmark: tabular Q-learning and SARSA, and Stable-Baselines3's DQN, PPO,
 # TD3 and SAC, 3 seeds each, on the bench data, its saliency network and its 300 test clips (DRIVE's rows read the
 # same), each selected on validation and tested once.
-#   drive-train --config-name learners_bench -m                          # the sweep, 18 runs, one at a time
+#   OMP_NUM_THREADS=1 drive-train --config-name learners_bench -m     # the sweep, 18 runs, one at a time
 #   python scripts/comparison_table.py --sweep multirun/learners_bench/STAMP DRIVE=outputs/bench/diag/drive_u1b256
-# The budget is one epoch (one pass over the 1,000 training clips: 48,000 transitions) per run, for every learner
-# alike; DRIVE's own row trained three (docs/results.md gives each row's env steps and minutes).
+# The budget is the same for every learner: one epoch over 500 of the 1,000 training clips (evenly spaced, so
+# half accidents), 24,000 transitions, validated on 50 clips. A run of one epoch over all the clips took 17
+# minutes here with another beside it, 18 runs about 2.5 hours on the 2 cores; this budget halves it.
+# DRIVE's own rows trained longer (docs/results.md gives each row's env steps and minutes).
 defaults:
   - train
   - override data: synthetic_bench
@@ -19,6 +21,9 @@ env:   # one epoch reads each training clip once, so an in-memory cache would on
 
 train:
   epochs: 1
+  max_train_clips: 500
+  max_val_clips: 50     # one epoch: validation has one checkpoint to choose, so it only has to show it runs
+  eval_batch: 16        # 16 validation and test clips stepped together (8 by default): fewer, larger steps
 
 hydra:
   sweep:
