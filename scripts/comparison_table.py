@@ -2,13 +2,14 @@
 """The comparison table: DRIVE and the feature anticipators on the same test videos, under three protocols.
 
     python scripts/comparison_table.py --sweep multirun/baseline/<stamp> \
-        "DRIVE (sac_rae)=outputs/bench/diag/drive_u1b256" [--resamples 1000] [--reference NAME] [--costs] [--out table.md]
+        "DRIVE (sac_rae)=outputs/bench/diag/drive_u1b256" [--resamples 1000] [--reference NAME] [--spread] [--costs] [--out table.md]
 
 Each row is NAME=RUN[,RUN...] (run folders holding test_scores.npz, one per seed) or, with ``--sweep``, every
 configuration of a ``drive-train-baseline -m`` or ``drive-train -m`` sweep (its runs grouped by overrides
 without the seed). Every row must be scored on the same test videos (in any order: they are aligned by video
 id). ``--reference NAME`` adds each row minus that row under ``corrected`` (a paired bootstrap over seeds x the
-same video draws); ``--costs`` adds what each row's runs spent: epochs, env steps and wall minutes per run. Per protocol the table
+same video draws); ``--spread`` adds each row's score range and alarm shares, which show a policy that collapsed
+to one score; ``--costs`` adds what each row's runs spent: epochs, env steps and wall minutes per run. Per protocol the table
 gives the mean over seeds of each metric on the whole test set and a 95% percentile interval of a bootstrap
 over seeds x test videos (each resample draws the seeds with replacement and one stratified draw of the videos
 that every seed shares):
@@ -154,6 +155,28 @@ def table(dumps: dict[str, list[dict]], resamples: int, ustring_resamples: int, 
     return "\n".join(lines) + "\n"
 
 
+def spread(dumps: dict[str, list[dict]], threshold: float = 0.5) -> str:
+    """What each row's test scores look like, as the mean over its seeds: the range of the scores over every test
+    step (max - min; near 0, a policy that says the same thing everywhere), the share of steps at or above the
+    alarm threshold, and the shares of positive and negative clips with at least one such step."""
+    lines = [f"| row | seeds | score range | steps >= {threshold} | positives alarmed | negatives alarmed |",
+             "|---|---|---|---|---|---|"]
+    for name, loaded in dumps.items():
+        ranges, steps, alarmed_pos, alarmed_neg = [], [], [], []
+        for dump in loaded:
+            clips = [np.asarray(x, dtype=float) for x in dump["scores"]]
+            every = np.concatenate(clips)
+            labels = np.asarray(dump["labels"])
+            alarmed = np.array([bool(np.any(c >= threshold)) for c in clips])
+            ranges.append(every.max() - every.min())
+            steps.append(np.mean(every >= threshold))
+            alarmed_pos.append(alarmed[labels == 1].mean())
+            alarmed_neg.append(alarmed[labels == 0].mean())
+        lines.append(f"| {name} | {len(loaded)} | {np.mean(ranges):.4f} | {np.mean(steps):.2f} | "
+                     f"{np.mean(alarmed_pos):.2f} | {np.mean(alarmed_neg):.2f} |")
+    return "\n".join(lines) + "\n"
+
+
 def costs(rows: dict[str, list[Path]]) -> str:
     """What each row's runs spent, from their ``results.json``: epochs trained, env steps (training transitions,
     where the run records them) and wall minutes per run (mean, then the range over its seeds)."""
@@ -187,6 +210,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--bootstrap-seed", type=int, default=0)
     parser.add_argument("--reference", default=None,
                         help="also each row minus this row (paired bootstrap, corrected: video AUC, TTA@FPR10)")
+    parser.add_argument("--spread", action="store_true",
+                        help="also a table of each row's score range and alarm shares (collapsed policies show)")
     parser.add_argument("--costs", action="store_true",
                         help="also a table of each row's epochs, env steps and wall minutes per run")
     parser.add_argument("--out", type=Path, default=None, help="also write the markdown here")
@@ -198,6 +223,8 @@ def main(argv: list[str] | None = None) -> int:
     text = table(dumps, args.resamples, args.ustring_resamples, args.bootstrap_seed)
     if args.reference is not None:
         text += "\n" + differences(dumps, args.reference, args.resamples, args.bootstrap_seed)
+    if args.spread:
+        text += "\n" + spread(dumps)
     if args.costs:
         text += "\n" + costs(rows)
     print(text, end="")

@@ -101,3 +101,15 @@ def test_the_cost_table_gives_each_rows_epochs_env_steps_and_minutes(tmp_path):
     (old / "results.json").write_text("{not json")
     with pytest.raises(SystemExit, match="results.json"):
         mod.costs({"old": [old]})
+
+
+def test_the_spread_table_shows_a_collapsed_policy(tmp_path):
+    mod = load_script("comparison_table")
+    played = noisy_played(40, seed=3)
+    flat = dict(played, scores=[np.full(len(s), 0.2) for s in played["scores"]])
+    alarms = dict(played, scores=[np.where(np.arange(len(s)) == 1, 0.9, 0.1) for s in played["scores"]])
+    text = mod.spread({"flat": [flat], "alarms": [alarms, flat]})
+    lines = {line.strip("| ").split(" | ")[0]: line.strip("| ").split(" | ") for line in text.splitlines()[2:]}
+    assert lines["flat"] == ["flat", "1", "0.0000", "0.00", "0.00", "0.00"]
+    steps = np.mean(np.concatenate(alarms["scores"]) >= 0.5) / 2  # the mean over the row's two seeds
+    assert lines["alarms"] == ["alarms", "2", f"{0.8 / 2:.4f}", f"{steps:.2f}", "0.50", "0.50"]
