@@ -1,12 +1,12 @@
-# The other learners on the learning benchmark: tabular Q-learning and SARSA, and Stable-Baselines3's DQN, PPO,
-# TD3 and SAC, 3 seeds each, on the bench data, its saliency network and its 300 test clips (DRIVE's rows read the
-# same), each selected on validation and tested once.
-#   OMP_NUM_THREADS=1 drive-train --config-name learners_bench -m     # the sweep, 18 runs, one at a time
+# The other learners on the learning benchmark beside DRIVE's agent: tabular Q-learning and SARSA, and
+# Stable-Baselines3's DQN, PPO, TD3 and SAC, 3 seeds each, on the bench data, its saliency network and its 300
+# test clips, each selected on validation and tested once.
+#   OMP_NUM_THREADS=1 drive-train --config-name learners_bench -m     # the sweep, 21 runs, one at a time
 #   python scripts/comparison_table.py --sweep multirun/learners_bench/STAMP DRIVE=outputs/bench/diag/drive_u1b256
 # The budget is the same for every learner: one epoch over 500 of the 1,000 training clips (evenly spaced, so
 # half accidents), 24,000 transitions, validated on 50 clips. A run of one epoch over all the clips took 17
-# minutes here with another beside it, 18 runs about 2.5 hours on the 2 cores; this budget halves it.
-# DRIVE's own rows trained longer (docs/results.md gives each row's env steps and minutes).
+# minutes here with another beside it (18 runs: about 2.5 hours on the 2 cores); at this budget, 6-8 minutes.
+# DRIVE's row (algo=sac_drive) has the same budget; the first section of docs/results.md has longer DRIVE runs.
 defaults:
   - train
   - override data: synthetic_bench
@@ -18,6 +18,10 @@ saliency:
 env:   # one epoch reads each training clip once, so an in-memory cache would only hold memory; the runs share
   cache_memory_mb: 0            # the on-disk one instead: the first run writes each clip's bottom-up maps
   cache_dir: data/cache/bench   # (about 10 GB) and every later run reads them
+
+agent:   # DRIVE's row: the benchmark's one update of 256 per batched step (the other learners ignore `agent`)
+  updates_per_step: 1
+  batch_size: 256
 
 train:
   epochs: 1
@@ -32,4 +36,4 @@ hydra:
   sweeper:
     params:   # seed outermost: every learner gets its first seed before any gets its second
       seed: 0,1,2
-      algo: q_learning,sarsa,dqn,ppo,td3,sac_sb3
+      algo: sac_drive,q_learning,sarsa,dqn,ppo,td3,sac_sb3

@@ -6,7 +6,7 @@
 
 Each row is NAME=RUN[,RUN...] (run folders holding test_scores.npz, one per seed) or, with ``--sweep``, every
 configuration of a ``drive-train-baseline -m`` or ``drive-train -m`` sweep (its runs grouped by overrides
-without the seed). Every row must be scored on the same test videos (in any order: they are aligned by video
+without the seed; ``--label CONFIGURATION=NAME`` names a group's row). Every row must be scored on the same test videos (in any order: they are aligned by video
 id). ``--reference NAME`` adds each row minus that row under ``corrected`` (a paired bootstrap over seeds x the
 same video draws); ``--spread`` adds each row's score range and alarm shares, which show a policy that collapsed
 to one score; ``--costs`` adds what each row's runs spent: epochs, env steps and wall minutes per run. Per protocol the table
@@ -42,13 +42,20 @@ COLUMNS = {
 }
 
 
-def parse_rows(specs: list[str], sweep: Path | None) -> dict[str, list[Path]]:
+def parse_rows(specs: list[str], sweep: Path | None, labels: list[str] | None = None) -> dict[str, list[Path]]:
     rows: dict[str, list[Path]] = {}
     if sweep is not None:
         groups = runs_by_configuration(sweep)
         if not groups:
             raise SystemExit(f"error: {sweep}: no run folder with results.json below it")
-        rows.update(groups)
+        names = {}
+        for label in labels or []:  # CONFIGURATION=NAME: a sweep group's row name
+            config, sep, name = label.rpartition("=")
+            if not sep or config not in groups:
+                raise SystemExit(f"error: --label {label!r}: expected CONFIGURATION=NAME with one of the sweep's "
+                                 f"configurations: {', '.join(sorted(groups))}")
+            names[config] = name
+        rows.update({names.get(config, config): runs for config, runs in groups.items()})
     for spec in specs:
         name, sep, paths = spec.partition("=")
         if not sep or not name or not paths:
@@ -208,6 +215,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--resamples", type=int, default=1000)
     parser.add_argument("--ustring-resamples", type=int, default=200)
     parser.add_argument("--bootstrap-seed", type=int, default=0)
+    parser.add_argument("--label", action="append", default=None, metavar="CONFIGURATION=NAME",
+                        help="name a --sweep configuration's row (repeatable), e.g. --label 'algo=td3=TD3'")
     parser.add_argument("--reference", default=None,
                         help="also each row minus this row (paired bootstrap, corrected: video AUC, TTA@FPR10)")
     parser.add_argument("--spread", action="store_true",
@@ -216,7 +225,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="also a table of each row's epochs, env steps and wall minutes per run")
     parser.add_argument("--out", type=Path, default=None, help="also write the markdown here")
     args = parser.parse_args(argv)
-    rows = parse_rows(args.rows, args.sweep)
+    rows = parse_rows(args.rows, args.sweep, args.label)
     if not rows:
         parser.error("give rows (NAME=RUN[,RUN...]) or --sweep")
     dumps = load_rows(rows)

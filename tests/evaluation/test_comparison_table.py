@@ -113,3 +113,20 @@ def test_the_spread_table_shows_a_collapsed_policy(tmp_path):
     assert lines["flat"] == ["flat", "1", "0.0000", "0.00", "0.00", "0.00"]
     steps = np.mean(np.concatenate(alarms["scores"]) >= 0.5) / 2  # the mean over the row's two seeds
     assert lines["alarms"] == ["alarms", "2", f"{0.8 / 2:.4f}", f"{steps:.2f}", "0.50", "0.50"]
+
+
+def test_sweep_rows_take_the_labels_given_and_refuse_an_unknown_configuration(tmp_path):
+    mod = load_script("comparison_table")
+    sweep = tmp_path / "sweep"
+    for algo in ("td3", "ppo"):
+        for seed in (0, 1):
+            run = sweep / f"algo={algo},seed={seed}"  # Hydra's override_dirname: commas in the folder name
+            (run / ".hydra").mkdir(parents=True)
+            (run / ".hydra" / "overrides.yaml").write_text(f"- seed={seed}\n- algo={algo}\n")
+            (run / "results.json").write_text("{}")
+            save_scores(run / "test_scores.npz", noisy_played(40, seed=3 + seed))
+    rows = mod.parse_rows([], sweep, ["algo=td3=TD3"])
+    assert sorted(rows) == ["TD3", "algo=ppo"] and len(rows["TD3"]) == 2
+    assert all(path.name.startswith("algo=td3,") for path in rows["TD3"])
+    with pytest.raises(SystemExit, match="--label 'algo=dqn=DQN'.*algo=ppo, algo=td3"):
+        mod.parse_rows([], sweep, ["algo=dqn=DQN"])
