@@ -2,17 +2,15 @@
 """The comparison table: DRIVE and the feature anticipators on the same test videos, under three protocols.
 
     python scripts/comparison_table.py --sweep multirun/baseline/<stamp> \
-        "DRIVE (sac_rae)=outputs/bench/diag/drive_u1b256" [--resamples 1000] [--reference NAME] [--spread] [--costs] [--out table.md]
+        "DRIVE (sac_rae)=outputs/bench/diag/drive_u1b256" [--resamples 1000] [--label CONFIGURATION=NAME] \
+        [--reference NAME] [--spread] [--costs] [--out table.md]
 
 Each row is NAME=RUN[,RUN...] (run folders holding test_scores.npz, one per seed) or, with ``--sweep``, every
 configuration of a ``drive-train-baseline -m`` or ``drive-train -m`` sweep (its runs grouped by overrides
-without the seed; ``--label CONFIGURATION=NAME`` names a group's row). Every row must be scored on the same test videos (in any order: they are aligned by video
-id). ``--reference NAME`` adds each row minus that row under ``corrected`` (a paired bootstrap over seeds x the
-same video draws); ``--spread`` adds each row's score range and alarm shares, which show a policy that collapsed
-to one score; ``--costs`` adds what each row's runs spent: epochs, env steps and wall minutes per run. Per protocol the table
-gives the mean over seeds of each metric on the whole test set and a 95% percentile interval of a bootstrap
-over seeds x test videos (each resample draws the seeds with replacement and one stratified draw of the videos
-that every seed shares):
+without the seed; ``--label CONFIGURATION=NAME`` names a group's row). Every row must be scored on the same test
+videos (in any order: they are aligned by video id). Per protocol the table gives the mean over seeds of each
+metric on the whole test set and a 95% percentile interval of a bootstrap over seeds x test videos (each
+resample draws the seeds with replacement and one stratified draw of the videos that every seed shares):
 
 * ``corrected`` (this package's definition): video AUC, the lead time at a 10% false-alarm rate, mTTA;
 * ``ustring2020`` (UString's and DSTA's code, as published on DAD, CCD and A3D): AP, mTTA, TTA@R80;
@@ -20,6 +18,10 @@ that every seed shares):
 
 ``corrected`` and ``drive2021`` use the fast rank-based bootstrap of drive.evaluation.sweeps; ``ustring2020``
 re-evaluates each resample with drive.evaluation.protocols.evaluate (``--ustring-resamples``, fewer by default).
+
+``--reference NAME`` adds each row minus that row under ``corrected`` (a paired bootstrap over seeds x the same
+video draws); ``--spread`` adds each row's score range and alarm shares, which show a policy that collapsed to
+one score; ``--costs`` adds what each row's runs spent: epochs, env steps and wall minutes per run.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ training throughput, at the synthetic default and at DRIVE's 480x640 MLNet setti
 memory. Each section runs in a fresh process; every figure is a median of repeats and every ratio compares two
 figures of the same run.
 
-    drive-bench                         # the full table on the CPU (27 minutes on an idle 2-core machine: MLNet at 480x640)
+    drive-bench                         # the full table on the CPU (27 min on 2 idle cores, most of it MLNet)
     drive-bench --only agent            # the SAC update rates alone (about a minute)
     drive-bench --device cuda           # the same on a GPU
     drive-bench --device cuda --nproc 4 # also env steps/s per GPU on 4 GPUs at once, and the scaling efficiency
