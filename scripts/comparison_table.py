@@ -27,6 +27,7 @@ one score; ``--costs`` adds what each row's runs spent: epochs, env steps and wa
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 import numpy as np
@@ -189,8 +190,6 @@ def spread(dumps: dict[str, list[dict]], threshold: float = 0.5) -> str:
 def costs(rows: dict[str, list[Path]]) -> str:
     """What each row's runs spent, from their ``results.json``: epochs trained, env steps (training transitions,
     where the run records them) and wall minutes per run (mean, then the range over its seeds)."""
-    import json
-
     lines = ["| row | seeds | epochs per run | env steps per run | wall minutes per run |", "|---|---|---|---|---|"]
     for name, runs in rows.items():
         results = []

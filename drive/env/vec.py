@@ -64,15 +64,16 @@ class BatchVecEnv(VecEnv):
             actions = self.grid.actions(actions.reshape(-1))
         obs, reward, terminated, truncated, info = self.env.step(np.asarray(actions, np.float32))
         done = terminated | truncated
-        last = np.where(info["_final_obs"][:, None], info["final_obs"], obs)  # an ended slot's last state
-        ended = stack_states(self._history, last, self.k).reshape(self.num_envs, -1)
-        self._history = stack_states(self._history, obs, self.k, reset=done)
         infos: list[dict[str, Any]] = [{"TimeLimit.truncated": bool(truncated[i] and not terminated[i])}
                                        for i in range(self.num_envs)]
-        for i in np.flatnonzero(done):
-            infos[i]["terminal_observation"] = ended[i]
-        self.rewards.extend(float(r) for r in reward)
-        return self._history.reshape(self.num_envs, -1), reward.astype(np.float32), done, infos
+        if done.any():  # an ended slot's last state, stacked on its clip's history
+            last = np.where(info["_final_obs"][:, None], info["final_obs"], obs)
+            ended = stack_states(self._history, last, self.k).reshape(self.num_envs, -1)
+            for i in np.flatnonzero(done):
+                infos[i]["terminal_observation"] = ended[i]
+        self._history = stack_states(self._history, obs, self.k, reset=done)
+        self.rewards.extend(reward.tolist())
+        return self._history.reshape(self.num_envs, -1), reward, done, infos
 
     def close(self) -> None:
         return None

@@ -60,8 +60,9 @@ def cache_splits(cfg: CacheBuildConfig) -> list[str]:
     return [s for s in (cfg.data.train_split, cfg.data.val_split, cfg.data.test_split) if s]
 
 
-def check_cache_build(cfg: CacheBuildConfig, world_size: int = 1) -> None:
-    """Raise :class:`PreflightError` listing every problem of a ``drive-cache build`` config and its data."""
+def check_cache_build(cfg: CacheBuildConfig, world_size: int = 1) -> dict:
+    """Raise :class:`PreflightError` listing every problem of a ``drive-cache build`` config and its data; return
+    the splits it opened (name -> dataset, without maps), for the build to use."""
     problems = device_problems(cfg.device) + env_problems(cfg.env)
     problems += autocast_problems("env.autocast_bf16", cfg.env.autocast_bf16, cfg.device)
     if not cfg.saliency.checkpoint:
@@ -81,15 +82,18 @@ def check_cache_build(cfg: CacheBuildConfig, world_size: int = 1) -> None:
     splits = cache_splits(cfg)
     before = len(problems)
     problems += data_problems(cfg.data, {name: name for name in splits})
+    datasets = {}
     if len(problems) == before:
-        clips = sum(len(open_split(cfg.data, name, train=name == cfg.data.train_split, maps=False))
-                    for name in splits)
+        datasets = {name: open_split(cfg.data, name, train=name == cfg.data.train_split, maps=False)
+                    for name in splits}
+        clips = sum(len(dataset) for dataset in datasets.values())
         shards = cfg.num_shards or world_size
         if shards > clips:
             problems.append(f"{shards} shards but the splits {', '.join(splits)} hold {clips} clip(s): every shard "
                             "needs at least one")
     if problems:
         raise PreflightError(problems)
+    return datasets
 
 
 def build_cache(cfg: CacheBuildConfig) -> dict:
@@ -97,14 +101,12 @@ def build_cache(cfg: CacheBuildConfig) -> dict:
     ``clips`` (of this build), ``computed`` (written now, damaged ones included), ``kept`` (already intact) and
     ``damaged`` (found unreadable or not matching their checksums, rewritten)."""
     here = distributed.world()
-    check_cache_build(cfg, here.size)
+    datasets = check_cache_build(cfg, here.size)  # the splits are opened once, for the checks and the build
     shard, shards = (cfg.shard, cfg.num_shards) if cfg.num_shards else (here.rank, here.size)
     device = resolve_device(cfg.device)
     env = dataclasses.replace(cfg.env, cache_memory_mb=0.0, band_cache_memory_mb=0.0)  # the folder alone
     observer = make_observer(build_model(cfg.saliency), env, device)
     cache, observer.cache = observer.cache, None  # compute with the observer, write through the cache
-    datasets = {name: open_split(cfg.data, name, train=name == cfg.data.train_split, maps=False)
-                for name in cache_splits(cfg)}
     items = [(name, i) for name, dataset in datasets.items() for i in range(len(dataset))]
     counts = {"clips": 0, "computed": 0, "kept": 0, "damaged": 0}
     for name, i in tqdm(items[shard::shards], desc=f"cache shard {shard}/{shards}", unit="clip"):
