@@ -23,6 +23,7 @@ max_val_clips: null
 num_workers: 0          # DataLoader workers decoding clips (raise on machines with spare cores)
 keep_checkpoints: 3
 clips_per_step: null    # clips per optimisation step (null: one per process; torchrun needs a multiple of them)
+accumulate_clips: false # one forward and backward per clip's minibatch, gradients added (one minibatch's memory)
 resume: null            # a run folder to continue (its saved config is used)
 autocast_bf16: false    # bfloat16 autocast of the forward passes (CUDA only)
 compile: false          # torch.compile the network (eager, with a warning, if it fails)

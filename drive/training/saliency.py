@@ -112,6 +112,10 @@ class SaliencyTrainConfig:
     the classic loop: one clip's ``batch_frames`` frames per step). With several, each clip of a group gives
     ``batch_frames`` frames (fewer once it runs out) to every step of the group and the step's loss is the mean
     over all of them; under torchrun it must be a multiple of the number of processes."""
+    accumulate_clips: bool = False
+    """Forward and backpropagate each clip's minibatch of a step on its own and add up the gradients, instead of
+    one forward over the step's frames: memory for one clip's minibatch, and in one process the same arithmetic
+    (batch shapes included) as ``clips_per_step`` processes that play one clip each."""
     resume: str | None = None
     """A run folder to continue after its newest intact epoch checkpoint, with its saved config."""
     autocast_bf16: bool = False
@@ -369,6 +373,13 @@ def _wrap(cfg: SaliencyTrainConfig, model: torch.nn.Module, device: torch.device
     return net
 
 
+def _no_sync(net):
+    """DistributedDataParallel's ``no_sync`` of the training net (under ``compile``, of the module it wraps)."""
+    while not hasattr(net, "no_sync"):
+        net = net.module
+    return net.no_sync()
+
+
 def _autocast(cfg: SaliencyTrainConfig):
     """bfloat16 autocast on CUDA when ``autocast_bf16`` (the preflight refuses it elsewhere); else nothing."""
     return torch.autocast("cuda", dtype=torch.bfloat16) if cfg.autocast_bf16 else contextlib.nullcontext()
@@ -427,28 +438,44 @@ def _step(cfg: SaliencyTrainConfig, model, net, optimizer, batches, total: int, 
     frame of the step (the mean of a per-batch loss, for the MLNet loss's prior term) however the frames are
     dealt; DistributedDataParallel averages over the W processes, hence the factor W. A process with nothing in
     this step (its clips have run out) still joins the gradient average, with a zero-weighted frame (``idle``
-    keeps one from its last minibatch). A non-finite loss is returned without a step."""
+    keeps one from its last minibatch). With ``accumulate_clips`` each minibatch is a forward and backward pass
+    of its own (gradients synchronised on the last). A non-finite loss is returned without a step."""
+    scale = here.size if here.distributed else 1
     if batches:
         idle["frame"] = batches[0][0][:1], batches[0][1][:1]
-        images = torch.cat([b[0] for b in batches]).to(device)
-    else:
-        images = idle["frame"][0].to(device)
-    with _autocast(cfg):
-        pred, _ = net(images)
-    pred = pred.float()  # the losses in float32 (a no-op without autocast)
-    if len(batches) == 1 and len(batches[0][0]) == total:  # the whole step is one minibatch (one process)
-        loss = saliency_loss(cfg, model, pred, batches[0][1].to(device))
-    elif batches:
-        loss, first = 0, 0
-        for part_images, part_maps in batches:
-            n = len(part_images)
-            loss = loss + (n / total) * saliency_loss(cfg, model, pred[first:first + n], part_maps.to(device))
-            first += n
-    else:
-        loss = 0.0 * saliency_loss(cfg, model, pred, idle["frame"][1].to(device))
-    value = float(distributed.all_sum([loss.item()])[0]) if here.distributed else loss.item()
+    optimizer.zero_grad(set_to_none=True)
+    if not batches:
+        parts, weights = [idle["frame"]], [0.0]
+    elif cfg.accumulate_clips or (len(batches) == 1 and len(batches[0][0]) == total):
+        parts, weights = batches, [len(b[0]) / total for b in batches]
+    else:  # one forward over the whole share of the step
+        parts = [(torch.cat([b[0] for b in batches]), [b[1] for b in batches])]
+        weights = [None]
+    value = 0.0
+    for i, ((images, maps), weight) in enumerate(zip(parts, weights)):
+        last = i == len(parts) - 1
+        with contextlib.nullcontext() if last or not here.distributed else _no_sync(net):
+            with _autocast(cfg):
+                pred, _ = net(images.to(device))
+            pred = pred.float()  # the losses in float32 (a no-op without autocast)
+            if weight is None:  # the minibatches of one forward, each weighing its share of the step's frames
+                loss, first = 0, 0
+                for part_maps in maps:
+                    n = len(part_maps)
+                    loss = loss + (n / total) * saliency_loss(cfg, model, pred[first:first + n],
+                                                              part_maps.to(device))
+                    first += n
+            else:
+                loss = saliency_loss(cfg, model, pred, maps.to(device))
+                loss = loss if weight == 1 else weight * loss
+            value += loss.item()  # a non-finite part still goes backward: every process joins the same all-reduce
+            (loss * scale if scale != 1 else loss).backward()
+    if here.distributed:
+        value = float(distributed.all_sum([value])[0])
     if not math.isfinite(value):  # nothing is stepped: the caller stops the run (every process alike)
         return value
+    optimizer.step()
+    return value
     optimizer.zero_grad(set_to_none=True)
     (loss * here.size if here.distributed else loss).backward()
     optimizer.step()

@@ -16,16 +16,18 @@ from drive.training.saliency import DataConfig, SaliencyTrainConfig, train_salie
 from .torchrun import ROOT, torchrun, torchrun_command, torchrun_env
 
 EPOCHS = 5
-# Measured on a 2-core CPU: after 3 epochs (6 steps) the parameters differ by at most 2.7e-5 and Adam's first
-# moment (the running gradient) by 7.6e-6 of its largest value: the float32 rounding of convolutions over a batch
-# of 2 clips in one process against 1 clip in each of two (4e-5 of a single gradient), which Adam carries on.
-PARAMETERS, GRADIENTS = 1e-4, 1e-4
+# Both runs compute the same minibatches with the same shapes on one thread each: the one process accumulates
+# its two clips' gradients (accumulate_clips), each of the two processes computes one clip's and the all-reduce
+# adds them. So the kernels, whatever the CPU picks, are the same on both sides, and the only freedom left is the
+# order of the all-reduce's sum (exact for two processes; see test_gradient_average.py). The bound is relative to
+# each tensor's largest value, a margin over float32 rounding that does not depend on the machine.
+RELATIVE = 1e-6
 
 
 def config(root, **overrides) -> SaliencyTrainConfig:
     cfg = SaliencyTrainConfig(data=DataConfig(root=str(root), frame_interval=3, synthetic_preset=None),
                               epochs=EPOCHS, batch_frames=16, lr=3e-3, max_train_clips=3, clips_per_step=2,
-                              keep_checkpoints=EPOCHS, device="cpu")
+                              accumulate_clips=True, keep_checkpoints=EPOCHS, device="cpu")
     for key, value in overrides.items():
         setattr(cfg, key, value)
     return cfg
@@ -35,24 +37,37 @@ def overrides(root, run) -> list[str]:
     # 3 clips of 10 frames in groups of 2, a minibatch each: per epoch a step over two clips, one per process,
     # and a step over one, where rank 1 has nothing to play (uneven shards)
     return [f"data.root={root}", "data.frame_interval=3", "data.synthetic_preset=null", f"epochs={EPOCHS}",
-            "batch_frames=16", "lr=3e-3", "max_train_clips=3", f"keep_checkpoints={EPOCHS}", "device=cpu",
+            "batch_frames=16", "lr=3e-3", "max_train_clips=3", "accumulate_clips=true", f"keep_checkpoints={EPOCHS}",
+            "device=cpu",
             f"hydra.run.dir={run}"]
 
 
-def max_abs_difference(a: dict, b: dict) -> float:
-    """The largest absolute difference between two state dicts' tensors."""
+def relative_difference(a: torch.Tensor, b: torch.Tensor) -> float:
+    """max |a - b| over max |a|: a difference on the tensor's own scale (0 for two zero tensors)."""
+    a, b = a.double(), b.double()
+    scale = float(a.abs().max())
+    return float((a - b).abs().max()) / scale if scale else float((a - b).abs().max())
+
+
+def max_parameter_difference(a: dict, b: dict) -> float:
+    """The largest difference between two state dicts' floating tensors, each relative to its own scale."""
     assert a.keys() == b.keys()
-    return max(float((a[k].double() - b[k].double()).abs().max()) for k in a)
+    return max(relative_difference(a[k], b[k]) for k in a if a[k].is_floating_point())
 
 
 def max_gradient_difference(a: dict, b: dict) -> float:
     """The largest difference between two Adam states' first moments, relative to each tensor's largest value."""
     a, b = a["state"], b["state"]
-    return max(float((a[i]["exp_avg"] - b[i]["exp_avg"]).abs().max() / a[i]["exp_avg"].abs().max()) for i in a)
+    return max(relative_difference(a[i]["exp_avg"], b[i]["exp_avg"]) for i in a)
 
 
 def test_two_processes_train_what_one_does_and_a_killed_run_resumes(tiny_root, tmp_path):
-    one = train_saliency(config(tiny_root), tmp_path / "one")  # one process, two clips per step
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # as each torchrun process runs: the same kernels
+    try:
+        one = train_saliency(config(tiny_root), tmp_path / "one")  # one process, two clips per step
+    finally:
+        torch.set_num_threads(threads)
     run = tmp_path / "two"
     with open(tmp_path / "killed.log", "w") as out:
         proc = subprocess.Popen(torchrun_command("drive.cli.train_saliency", overrides(tiny_root, run)),
@@ -69,10 +84,10 @@ def test_two_processes_train_what_one_does_and_a_killed_run_resumes(tiny_root, t
     for epoch in range(1, EPOCHS + 1):
         mine = load_checkpoint(run / "checkpoints" / f"saliency_epoch_{epoch:03d}.pt")
         theirs = load_checkpoint(tmp_path / "one" / "checkpoints" / f"saliency_epoch_{epoch:03d}.pt")
-        parameters = max_abs_difference(mine["state_dict"], theirs["state_dict"])
+        parameters = max_parameter_difference(mine["state_dict"], theirs["state_dict"])
         gradients = max_gradient_difference(mine["optimizer"], theirs["optimizer"])
-        print(f"epoch {epoch}: max |parameter difference| {parameters:.2e}, Adam first moment {gradients:.2e}")
-        assert parameters < PARAMETERS and gradients < GRADIENTS, epoch
+        print(f"epoch {epoch}: relative parameter difference {parameters:.2e}, Adam first moment {gradients:.2e}")
+        assert parameters <= RELATIVE and gradients <= RELATIVE, epoch
         assert mine["world_size"] == 2 and theirs["world_size"] == 1 and mine["step"] == theirs["step"] == 2 * epoch
     metrics = json.loads((run / "metrics.json").read_text())
     for ours, reference in zip(metrics["history"], one["history"], strict=True):
