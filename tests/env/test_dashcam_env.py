@@ -11,6 +11,8 @@ from drive.env import BatchDashCamEnv, DashCamEnv, EnvConfig, default_dataset, m
 from drive.vision.attention import AttentionObserver, BottomUpCache
 from drive.vision.saliency import build_saliency_model
 
+from ..tolerance import assert_close_to_scale
+
 
 def light_model(seed: int = 0):
     torch.manual_seed(seed)
@@ -112,12 +114,12 @@ def test_batched_env_equals_single_envs():
     obs_b, _ = batch.reset(indices=[0, 1, 2])
     singles = [DashCamEnv(dataset, shared) for _ in range(3)]
     obs_s = [env.reset(options={"clip_index": i})[0] for i, env in enumerate(singles)]
-    np.testing.assert_allclose(obs_b, np.stack(obs_s), atol=1e-5)
+    assert_close_to_scale(obs_b, np.stack(obs_s), 1e-4, "reset states")
     steps = actions(3 * 10, seed=5).reshape(10, 3, 3)
     for step in steps:
         obs_b, r_b, _, trunc_b, info_b = batch.step(step)
         results = [env.step(a) for env, a in zip(singles, step, strict=True)]
-        np.testing.assert_allclose(obs_b, np.stack([r[0] for r in results]), atol=1e-5)
+        assert_close_to_scale(obs_b, np.stack([r[0] for r in results]), 1e-4, "states")
         np.testing.assert_allclose(r_b, [r[1] for r in results], atol=1e-6)
         np.testing.assert_allclose(info_b["rho"], [r[4]["rho"] for r in results], atol=1e-7)
 

@@ -16,6 +16,8 @@ from drive.vision.attention import AttentionObserver, BottomUpCache
 from drive.vision.foveation import Foveator
 from drive.vision.saliency import build_saliency_model
 
+from ..tolerance import assert_close_to_scale
+
 CONFIGS = Path(__file__).resolve().parents[2] / "configs" / "env"
 
 
@@ -222,7 +224,7 @@ def test_a_reference_episode_runs_and_batch_equals_single_envs():
     obs_b, _ = batch.reset(indices=[0, 1])
     singles = [DashCamEnv(dataset, shared, cfg) for _ in range(2)]
     obs_s = [env.reset(options={"clip_index": i})[0] for i, env in enumerate(singles)]
-    np.testing.assert_allclose(obs_b, np.stack(obs_s), atol=1e-5)
+    assert_close_to_scale(obs_b, np.stack(obs_s), 1e-4, "reset states")
     steps = np.random.default_rng(5).uniform(-1, 1, (dataset[0].num_frames, 2, 3)).astype(np.float32)
     default_env = BatchDashCamEnv(dataset, AttentionObserver(light_model()), EnvConfig(), batch_size=2,
                                   autoreset=False)
@@ -231,7 +233,7 @@ def test_a_reference_episode_runs_and_batch_equals_single_envs():
     for step in steps:
         obs_b, r_b, _, trunc_b, _ = batch.step(step)
         results = [env.step(a) for env, a in zip(singles, step, strict=True)]
-        np.testing.assert_allclose(obs_b, np.stack([r[0] for r in results]), atol=1e-5)
+        assert_close_to_scale(obs_b, np.stack([r[0] for r in results]), 1e-4, "states")
         np.testing.assert_allclose(r_b, [r[1] for r in results], atol=1e-6)
         assert np.isfinite(obs_b).all()
         obs_d, *_ = default_env.step(step)

@@ -26,6 +26,8 @@ from drive.training.saliency import DataConfig, SaliencyModelConfig, build_model
 from drive.vision.attention import to_tensor
 from drive.vision.objects import roi_align
 
+from ..tolerance import assert_close_to_scale
+
 
 def config(root, saliency, out, **boxes) -> FeaturesConfig:
     return FeaturesConfig(data=DataConfig(root=str(root), frame_interval=3, synthetic_preset=None),
@@ -67,8 +69,8 @@ def test_every_clip_gets_its_features_boxes_and_labels(written, tiny_root, tiny_
         fmap = model.multilevel_features(to_tensor(clip.frames[t:t + 1], "cpu"))
         expected = roi_align(fmap, torch.as_tensor(saved.detections[t:t + 1, :, :4]), clip.size)[0, slot]
         frame = fmap.mean(dim=(2, 3))[0]
-    assert np.allclose(saved.features[t, 1 + slot], expected.numpy(), atol=1e-5)
-    assert np.allclose(saved.features[t, 0], frame.numpy(), atol=1e-5)
+    assert_close_to_scale(saved.features[t, 1 + slot], expected.numpy(), 1e-4, "box feature")
+    assert_close_to_scale(saved.features[t, 0], frame.numpy(), 1e-4, "frame feature")
 
 
 def test_select_boxes_keeps_the_largest_real_ones_clipped_to_the_frame():

@@ -32,6 +32,8 @@ from drive.vision.foveation import (
     reference_pyr_up,
 )
 
+from ..tolerance import assert_close_to_scale
+
 FIXTURE = Path(__file__).parent / "data" / "foveation_default.npz"
 
 # ------------------------------------------------------------------------------------------------ NumPy transcription
@@ -264,11 +266,13 @@ def test_the_filter_switch_changes_the_output():
 
 
 def test_default_foveation_is_unchanged():
-    saved = np.load(FIXTURE)  # written by the code before the switch existed (2 samples, 24x40, 5 levels)
+    # written by the code before the switch existed (2 samples, 24x40, 5 levels), on another machine: exp and the
+    # fused multiply-adds may round differently on another CPU, so the bound is float32 rounding on the scale
+    saved = np.load(FIXTURE)
     images, fix = torch.from_numpy(saved["images"]), torch.from_numpy(saved["fixations"])
     for model in (Foveator(), Foveator(filters="project", weights="analytic")):
-        np.testing.assert_array_equal(model(images, fix).numpy(), saved["output"])
-    np.testing.assert_array_equal(foveate(images, fix).numpy(), saved["output"])
+        assert_close_to_scale(model(images, fix).numpy(), saved["output"], 1e-6, "foveation")
+    assert_close_to_scale(foveate(images, fix).numpy(), saved["output"], 1e-6, "foveate")
 
 
 @pytest.mark.gpu
