@@ -452,7 +452,7 @@ def _step(cfg: SaliencyTrainConfig, model, net, optimizer, batches, total: int, 
         parts = [(torch.cat([b[0] for b in batches]), [b[1] for b in batches])]
         weights = [None]
     value = 0.0
-    for i, ((images, maps), weight) in enumerate(zip(parts, weights)):
+    for i, ((images, maps), weight) in enumerate(zip(parts, weights, strict=True)):
         last = i == len(parts) - 1
         with contextlib.nullcontext() if last or not here.distributed else _no_sync(net):
             with _autocast(cfg):

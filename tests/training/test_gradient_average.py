@@ -63,7 +63,7 @@ def play(rank: int, path: str, loss: str) -> None:
     # and the flat all-reduce of the RL learners: the mean of two gradients, exactly
     grads = [torch.full((3,), 0.1 * (rank + 1)), torch.arange(4.0) / (3 + rank)]
     params = [torch.nn.Parameter(torch.zeros_like(g)) for g in grads]
-    for p, g in zip(params, grads):
+    for p, g in zip(params, grads, strict=True):
         p.grad = g.clone()
     distributed.average_gradients(params)
     torch.save({**state(model), "value": value, "averaged": [p.grad for p in params]}, path)
@@ -91,7 +91,7 @@ def test_two_processes_average_exactly_what_one_accumulates(tmp_path):
                 assert torch.equal(one["params"][key], theirs["params"][key]), (loss, rank, key)
             assert abs(theirs["value"] - value) <= 1e-6 * abs(value)  # a float64 sum of two float32 losses
             expected = [torch.full((3,), 0.1) + torch.full((3,), 0.2), torch.arange(4.0) / 3 + torch.arange(4.0) / 4]
-            for got, want in zip(theirs["averaged"], expected):
+            for got, want in zip(theirs["averaged"], expected, strict=True):
                 assert torch.equal(got, want / 2)
 
 
