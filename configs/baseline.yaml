@@ -33,8 +33,8 @@ train:
 
 hydra:
   run:
-    dir: ${drive.resume_or:${resume},outputs/baseline/${now:%Y-%m-%d_%H-%M-%S}}
-  output_subdir: ${drive.hydra_subdir:${resume},${now:%Y-%m-%d_%H-%M-%S}}
+    dir: ${drive.run_dir:${resume},outputs/baseline/${now:%Y-%m-%d_%H-%M-%S},baseline}
+  output_subdir: ${drive.hydra_subdir:${resume},${now:%Y-%m-%d_%H-%M-%S},baseline,${hydra.runtime.output_dir}}
   sweep:
     dir: multirun/baseline/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.num}

@@ -29,8 +29,8 @@ train:
 
 hydra:
   run:
-    dir: ${drive.resume_or:${resume},outputs/probe/${now:%Y-%m-%d_%H-%M-%S}}
-  output_subdir: ${drive.hydra_subdir:${resume},${now:%Y-%m-%d_%H-%M-%S}}
+    dir: ${drive.run_dir:${resume},outputs/probe/${now:%Y-%m-%d_%H-%M-%S},probe}
+  output_subdir: ${drive.hydra_subdir:${resume},${now:%Y-%m-%d_%H-%M-%S},probe,${hydra.runtime.output_dir}}
   sweep:
     dir: multirun/probe/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.num}

@@ -30,8 +30,8 @@ compile: false          # torch.compile the network (eager, with a warning, if i
 
 hydra:
   run:   # a resumed run logs into RUN_DIR (Hydra's record to RUN_DIR/.hydra/resume_<time>); under torchrun only rank 0 writes here
-    dir: ${drive.rank_dir:${drive.resume_or:${resume},outputs/saliency/${now:%Y-%m-%d_%H-%M-%S}}}
-  output_subdir: ${drive.rank_subdir:${drive.hydra_subdir:${resume},${now:%Y-%m-%d_%H-%M-%S}}}
+    dir: ${drive.rank_dir:${drive.run_dir:${resume},outputs/saliency/${now:%Y-%m-%d_%H-%M-%S},saliency}}
+  output_subdir: ${drive.rank_subdir:${drive.hydra_subdir:${resume},${now:%Y-%m-%d_%H-%M-%S},saliency,${hydra.runtime.output_dir}}}
   job_logging:
     handlers:
       file:

@@ -42,8 +42,8 @@ train:
 
 hydra:
   run:   # a resumed run (resume=RUN_DIR) logs into RUN_DIR; Hydra's record of it goes to RUN_DIR/.hydra/resume_<time>
-    dir: ${drive.rank_dir:${drive.resume_or:${resume},outputs/train/${now:%Y-%m-%d_%H-%M-%S}}}
-  output_subdir: ${drive.rank_subdir:${drive.hydra_subdir:${resume},${now:%Y-%m-%d_%H-%M-%S}}}
+    dir: ${drive.rank_dir:${drive.run_dir:${resume},outputs/train/${now:%Y-%m-%d_%H-%M-%S},agent}}
+  output_subdir: ${drive.rank_subdir:${drive.hydra_subdir:${resume},${now:%Y-%m-%d_%H-%M-%S},agent,${hydra.runtime.output_dir}}}
   job_logging:   # under torchrun only rank 0 writes into the run folder
     handlers:
       file:

@@ -5,7 +5,13 @@ from __future__ import annotations
 
 import os
 import pickle
+import zipfile
+import zlib
 from pathlib import Path
+
+#: What reading a damaged ``.npy`` / ``.npz`` file raises: empty (EOFError), truncated or not a zip archive
+#: (BadZipFile, ValueError, OSError), a member whose bytes fail the CRC or do not inflate (BadZipFile, zlib.error).
+ARRAY_FILE_ERRORS = (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error)
 
 
 def partial_path(path: str | Path) -> Path:
@@ -50,3 +56,48 @@ def load_checkpoint(path: str | Path, map_location="cpu", kind: str | None = Non
     if kind is not None and payload["kind"] != kind:
         raise CheckpointError(f"{path}: a {payload['kind']} checkpoint, where a {kind} checkpoint is needed")
     return payload
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` via a temporary file and a rename, so a crash never leaves half a file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = partial_path(path)
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def writable_folder_problem(folder: str | Path, what: str = "the output folder") -> str | None:
+    """Why files cannot be written into ``folder`` (a file there, or it or the nearest folder above it, which
+    would hold it, not writable), or None. Checked before compute, so that a run does not fail at its end."""
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        return f"{what} {folder} is a file, not a folder"
+    existing = folder
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not os.access(existing, os.W_OK | os.X_OK):
+        return f"{what} {folder} cannot be written: {existing} is read-only"
+    return None
+
+
+def output_problems(folder: str | Path, names, overwrite: bool, what: str = "--out") -> list[str]:
+    """What stops an app from writing its outputs ``names`` into ``folder``: the folder unwritable, or some of
+    them there already and ``overwrite`` not asked for (nothing is replaced without it)."""
+    folder = Path(folder)
+    if problem := writable_folder_problem(folder, f"{what}"):
+        return [problem]
+    there = [name for name in names if (folder / name).exists()]
+    if there and not overwrite:
+        return [f"{what} {folder} already holds {', '.join(there)}; pass --overwrite to replace them, or choose "
+                f"another {what}"]
+    return []
+
+
+def remove_stale(folder: str | Path, names) -> None:
+    """Remove the outputs ``names`` of an earlier run from ``folder`` (an ``--overwrite`` run that writes fewer
+    of them than the earlier one did must not leave the earlier one's beside its own)."""
+    for name in names:
+        path = Path(folder) / name
+        if path.is_file():
+            path.unlink()

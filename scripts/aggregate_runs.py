@@ -18,8 +18,9 @@ import argparse
 import json
 from pathlib import Path
 
-from drive.data.video import atomic_write_text
-from drive.evaluation.sweeps import RunTables, aggregate, hierarchical_bootstrap, runs_by_configuration
+from drive.evaluation.report import DumpError
+from drive.evaluation.sweeps import RunFileError, RunTables, aggregate, hierarchical_bootstrap, runs_by_configuration
+from drive.fileio import atomic_write_text
 
 
 def main() -> None:
@@ -63,4 +64,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except (DumpError, RunFileError) as error:  # a damaged or missing run file: named, no traceback
+        raise SystemExit(f"error: {error}") from None

@@ -19,8 +19,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from drive.evaluation.report import BASELINES, baseline_scores, load_dump
-from drive.evaluation.sweeps import RunTables, hierarchical_bootstrap, paired_bootstrap
+from drive.evaluation.report import BASELINES, DumpError, baseline_scores, load_dump
+from drive.evaluation.sweeps import RunFileError, RunTables, hierarchical_bootstrap, paired_bootstrap
 
 METRICS = (("auc_video", "video AUC", "{:.3f}"), ("tta_fpr10", "TTA@FPR10 s", "{:.2f}"),
            ("recall_fpr10", "recall@FPR10", "{:.2f}"), ("mtta", "mTTA s (misses 0 s)", "{:.2f}"))
@@ -105,11 +105,14 @@ def main(argv: list[str] | None = None) -> int:
                   args.bootstrap_seed)
     sys.stdout.write(text)
     if args.out is not None:
-        from drive.data.video import atomic_write_text
+        from drive.fileio import atomic_write_text
 
         atomic_write_text(args.out, text)
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except (DumpError, RunFileError) as error:  # a damaged or missing run file: named, no traceback
+        raise SystemExit(f"error: {error}") from None

@@ -27,15 +27,21 @@ one score; ``--costs`` adds what each row's runs spent: epochs, env steps and wa
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 
-from drive.data.video import atomic_write_text
 from drive.evaluation.protocols import evaluate
-from drive.evaluation.report import load_dump
-from drive.evaluation.sweeps import RunTables, hierarchical_bootstrap, paired_bootstrap, runs_by_configuration
+from drive.evaluation.report import DumpError, load_dump
+from drive.evaluation.sweeps import (
+    RunFileError,
+    RunTables,
+    hierarchical_bootstrap,
+    paired_bootstrap,
+    read_results,
+    runs_by_configuration,
+)
+from drive.fileio import atomic_write_text
 
 COLUMNS = {
     "corrected": (("auc_video", "video AUC", "{:.3f}"), ("tta_fpr10", "TTA@FPR10 s", "{:.2f}"),
@@ -194,11 +200,10 @@ def costs(rows: dict[str, list[Path]]) -> str:
     for name, runs in rows.items():
         results = []
         for run in runs:
-            path = run / "results.json"
             try:
-                results.append(json.loads(path.read_text()))
-            except (OSError, ValueError) as error:
-                raise SystemExit(f"error: row {name!r}: {path}: {error}") from None
+                results.append(read_results(run))
+            except RunFileError as error:
+                raise SystemExit(f"error: row {name!r}: {error}") from None
         epochs = sorted({len(r.get("history", [])) for r in results})
         steps = [r["history"][-1].get("env_steps") for r in results if r.get("history")]
         minutes = [r["wall_seconds"] / 60 for r in results if "wall_seconds" in r]
@@ -244,4 +249,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    try:
+        raise SystemExit(main())
+    except (DumpError, RunFileError) as error:  # a damaged or missing run file: named, no traceback
+        raise SystemExit(f"error: {error}") from None

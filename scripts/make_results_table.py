@@ -28,17 +28,19 @@ from pathlib import Path
 
 import numpy as np
 
-from drive.data.video import atomic_write_text
-from drive.evaluation.report import BASELINES, baseline_scores, load_dump
+from drive.evaluation.report import BASELINES, DumpError, baseline_scores, load_dump
 from drive.evaluation.sweeps import (
+    RunFileError,
     RunTables,
     hierarchical_bootstrap,
     paired_bootstrap,
+    read_results,
     resolution,
     run_seed,
     runs_by_configuration,
     seed_band,
 )
+from drive.fileio import atomic_write_text
 
 PROTOCOLS = ("corrected", "drive2021")
 COLUMNS = [  # (protocol, metric, header)
@@ -84,7 +86,7 @@ def evaluate_runs(sweep: Path) -> tuple[dict, dict, dict]:
                 raise SystemExit(f"{dump_path}: another test split than the sweep's first run; rows would not compare")
             for protocol, table in tables(dump, run_seed(run)).items():
                 scored[name][protocol].append(table)
-            summaries[name].append(json.loads((run / "results.json").read_text()))
+            summaries[name].append(read_results(run))
     return scored, summaries, reference
 
 
@@ -350,4 +352,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except (DumpError, RunFileError) as error:  # a damaged or missing run file: named, no traceback
+        raise SystemExit(f"error: {error}") from None

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from drive.agent import AgentConfig, ReplayBuffer, SACAgent
-from drive.data.video import atomic_write_text
+from drive.fileio import atomic_write_text
 from drive.seeding import seed_everything
 
 # Standard SAC settings for Pendulum; only the network width and batch differ from DRIVE's sizes.

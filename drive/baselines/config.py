@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 NAMES = ("dsa", "adalea", "ustring", "dsta")
 FUSIONS = ("none", "score")
@@ -16,7 +16,8 @@ class BaselineConfig:
     name: str = "ustring"
     """"dsa" (DSA-RNN), "adalea" (DSA-RNN with the adaptive loss), "ustring" (UString/GCRNN) or "dsta"."""
     embed_dim: int = 256
-    """Width of the shared feature embedding of the frame and of every object (phi_x)."""
+    """dsa, adalea: width of the shared feature embedding of the frame and of every object (phi_x); ustring and
+    dsta embed into ``hidden_dim``."""
     hidden_dim: int = 256
     """Width of the recurrent state (the LSTM of DSA, the graph GRU of UString, the GRU of DSTA)."""
     att_dim: int = 256
@@ -47,11 +48,35 @@ class BaselineConfig:
     """dsta with fusion=score: weight of the object branch's score (the frame branch gets 1 - it)."""
 
 
+#: The knobs that only some models read; the others read every field. A knob set for a model that does not read
+#: it is an error (it would be recorded in the run's config and change nothing).
+READ_BY = {
+    "embed_dim": ("dsa", "adalea"),
+    "att_dim": ("dsa", "adalea", "dsta"),
+    "latent_dim": ("ustring",),
+    "adalea_gamma": ("adalea",),
+    "adalea_metric": ("adalea",),
+    "edge_scale": ("ustring",),
+    "bayes_samples": ("ustring",),
+    "kl_weight": ("ustring",),
+    "aux_weight": ("ustring", "dsta"),
+    "ranking_weight": ("ustring",),
+    "temporal_window": ("dsta",),
+    "fusion": ("dsta",),
+    "fusion_weight": ("dsta",),
+}
+
+
 def config_problems(cfg: BaselineConfig) -> list[str]:
     """Everything wrong with a baseline config, as messages naming the key."""
     problems = []
     if cfg.name not in NAMES:
         problems.append(f"baseline.name={cfg.name!r} is unknown; choose one of {', '.join(NAMES)}")
+    defaults = {f.name: f.default for f in fields(BaselineConfig)}
+    for key, models in READ_BY.items():
+        if cfg.name in NAMES and cfg.name not in models and getattr(cfg, key) != defaults[key]:
+            problems.append(f"baseline.{key}={getattr(cfg, key)!r} has no effect on baseline={cfg.name}: only "
+                            f"{', '.join(models)} read it")
     for key in ("embed_dim", "hidden_dim", "att_dim", "latent_dim", "bayes_samples", "temporal_window"):
         if getattr(cfg, key) < 1:
             problems.append(f"baseline.{key}={getattr(cfg, key)} must be at least 1")

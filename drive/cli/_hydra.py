@@ -14,21 +14,37 @@ from omegaconf import OmegaConf
 CONFIGS = str(Path(__file__).resolve().parents[2] / "configs")
 
 
-def _resuming(resume) -> bool:
-    # Only an existing folder is a run to log into: a file or a mistyped path is reported by drive-train itself,
-    # and Hydra must not create a folder there first.
-    return resume not in (None, "") and Path(str(resume)).is_dir()
+def _given(resume) -> bool:
+    return resume not in (None, "")
 
 
-def _resume_or(resume, fresh: str) -> str:
-    """``hydra.run.dir`` of drive-train: a resumed run logs into its own folder, a new one into ``fresh``."""
-    return str(resume) if _resuming(resume) else fresh
+def _resumable(resume, kind: str) -> bool:
+    """Whether ``resume`` is a run folder of this app (``kind``): only then does Hydra log and record into it."""
+    from ..training.run_folder import folder_kind
+
+    return _given(resume) and Path(str(resume)).is_dir() and folder_kind(resume) == kind
 
 
-def _hydra_subdir(resume, stamp: str) -> str:
-    """Where Hydra records the config and overrides: ``.hydra`` for a new run; a resumed run keeps the original
-    record (sweep aggregation groups runs by it) and adds its own beside it."""
-    return f".hydra/resume_{stamp}" if _resuming(resume) else ".hydra"
+def _run_dir(resume, fresh: str, kind: str) -> str:
+    """``hydra.run.dir`` of a training app (``kind`` names it): a resumed run logs into its own folder, a new one
+    into ``fresh``. ``resume=`` of anything but a run folder of this app sends Hydra to a scratch folder, so that
+    it writes nothing into another app's run (or makes a folder at a mistyped path); the app then refuses."""
+    if _given(resume):
+        return str(resume) if _resumable(resume, kind) else _scratch_dir()
+    return fresh
+
+
+@cache
+def _hydra_subdir(resume, stamp: str, kind: str, output_dir: str) -> str | None:
+    """Where Hydra records the config and overrides (under ``output_dir``, the run folder): ``.hydra`` for a new
+    run; a resumed run keeps the original record (sweep aggregation groups runs by it) and adds its own beside
+    it. A new run whose folder is not empty gets no record: the app refuses to run there, and Hydra must not
+    replace the record of the run already in it. (Cached: the verdict is the one taken before the run started.)"""
+    from ..training.run_folder import occupants
+
+    if _given(resume):
+        return f".hydra/resume_{stamp}" if _resumable(resume, kind) else ".hydra"
+    return None if Path(output_dir).is_file() or occupants(output_dir) else ".hydra"
 
 
 @cache
@@ -51,8 +67,10 @@ def _rank_dir(path: str) -> str:
     return path
 
 
-OmegaConf.register_new_resolver("drive.resume_or", _resume_or, replace=True)
+OmegaConf.register_new_resolver("drive.run_dir", _run_dir, replace=True)
 OmegaConf.register_new_resolver("drive.hydra_subdir", _hydra_subdir, replace=True)
+
+
 def _rank_subdir(subdir):
     """``hydra.output_subdir`` under torchrun: Hydra's record of the run from rank 0 only (also when
     ``hydra.run.dir`` is given on the command line, which every process then shares)."""
@@ -131,21 +149,34 @@ def process_group(device: str):
         distributed.shutdown()
 
 
-def run_learner(cfg, schema: type, resume, train, tensorboard=lambda config: True) -> float:
+def start_run_folder(cfg, config, kind: str, run_dir: Path, resume) -> tuple[Path, object]:
+    """The run folder and config of a training app's run, before any file is written there: the resumed run's
+    own folder, with ``resume(folder, overrides)``, its saved config and the safe overrides of the command line;
+    or the new run's folder, claimed (refused unless it is empty)."""
+    from hydra.core.hydra_config import HydraConfig
+
+    from ..training.run_folder import claim_run_folder
+
+    if config.resume:  # continue an interrupted run in its own folder, with its own saved config
+        run_dir = Path(config.resume)
+        return run_dir, resume(run_dir, resume_overrides(cfg, HydraConfig.get().overrides.task))
+    claim_run_folder(run_dir, kind, hand_over=True)
+    return run_dir, config
+
+
+def run_learner(cfg, schema: type, resume, train, kind: str, tensorboard=lambda config: True) -> float:
     """What every learner's Hydra app does: the typed config, the run folder (the resumed run's own, with its
-    saved config and the safe overrides), TensorBoard when ``tensorboard(config)``, the run, its results
-    printed. Returns the validation value of the selection metric (what a Hydra sweeper optimises)."""
+    saved config and the safe overrides, or a new one, which must be empty), TensorBoard when
+    ``tensorboard(config)``, the run, its results printed. Returns the validation value of the selection metric
+    (what a Hydra sweeper optimises)."""
     import logging
 
-    from hydra.core.hydra_config import HydraConfig
     from torch.utils.tensorboard import SummaryWriter
 
     logging.getLogger("drive").setLevel(logging.INFO)
     config = to_schema(schema, cfg)
     with user_errors(), process_group(config.device) as (here, run_dir):
-        if config.resume:  # continue an interrupted run in its own folder, with its own saved config
-            run_dir = Path(config.resume)
-            config = resume(run_dir, resume_overrides(cfg, HydraConfig.get().overrides.task))
+        run_dir, config = start_run_folder(cfg, config, kind, run_dir, resume)
         if tensorboard(config) and here.main:  # under torchrun rank 0 alone logs and writes
             with SummaryWriter(run_dir / "tb") as writer:
                 summary = train(config, run_dir, writer)

@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 
 from ..benchmarks.isolation import run_isolated
-from ..data.video import atomic_write_text
+from ..fileio import atomic_write_text
 from ..training.checkpoints import cpu_name
 
 SECTIONS = "drive.benchmarks.sections"

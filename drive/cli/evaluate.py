@@ -8,7 +8,10 @@ import sys
 from pathlib import Path
 
 from ..evaluation.protocols import PROTOCOLS
-from ..evaluation.report import BASELINES, NEEDS, evaluate_dump, load_dump, markdown, plots, write_report
+from ..evaluation.report import BASELINES, NEEDS, DumpError, evaluate_dump, load_dump, markdown, plots, write_report
+from ..fileio import output_problems
+
+OUTPUTS = ("metrics.json", "metrics.md", "curves.png", "scores.png")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -23,6 +26,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--bootstrap", type=int, default=0, help="resamples for 95%% intervals (0: none)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default=None, help="output folder (default: next to the dump, eval/)")
+    parser.add_argument("--overwrite", action="store_true", help="replace the outputs of an earlier drive-eval there")
     args = parser.parse_args(argv)
     if (args.dump is None) == (args.checkpoint is None):
         parser.error("give either a score dump or --checkpoint")
@@ -35,19 +39,33 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: {problem}", file=sys.stderr)
             return 2
         base = Path(args.out) if args.out else Path(args.checkpoint).parent.parent / f"eval_{args.split}"
+        out = Path(args.out) if args.out else base / "eval"  # beside the split's score dump
+        problems = output_problems(base, ("scores.npz",), args.overwrite) + output_problems(out, OUTPUTS,
+                                                                                            args.overwrite)
+        if problems:
+            print(f"error: {'; '.join(problems)}", file=sys.stderr)
+            return 2
         try:
             args.dump = score_split(args.checkpoint, args.split, base / "scores.npz")
         except ValueError as err:  # not DRIVE's agent, or a damaged checkpoint: the message says which
             print(f"error: {err}", file=sys.stderr)
             return 2
-    dump = load_dump(args.dump)
+    else:
+        out = Path(args.out) if args.out else Path(args.dump).parent / "eval"
+        if problems := output_problems(out, OUTPUTS, args.overwrite):
+            print(f"error: {'; '.join(problems)}", file=sys.stderr)
+            return 2
+    try:
+        dump = load_dump(args.dump)
+    except DumpError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     missing = [f"{name} needs the dump's {', '.join(k for k in NEEDS[name] if k not in dump)}" for name in asked
                if not all(k in dump for k in NEEDS[name])]
     if missing:
         print(f"error: {args.dump}: {'; '.join(missing)}, which it does not hold (only synthetic data has them)",
               file=sys.stderr)
         return 2
-    out = Path(args.out) if args.out else Path(args.dump).parent / "eval"
     results = evaluate_dump(dump, args.protocols, args.baselines, args.bootstrap, args.seed)
     write_report(results, out)
     plots(dump, out)

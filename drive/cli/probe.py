@@ -14,7 +14,7 @@ register_schema("probe_schema", ProbeConfig)
 
 @hydra.main(version_base="1.3", config_path=CONFIGS, config_name="probe")
 def run(cfg: DictConfig) -> float:
-    return run_learner(cfg, ProbeConfig, resume_probe_config, train_probe)
+    return run_learner(cfg, ProbeConfig, resume_probe_config, train_probe, kind="probe")
 
 
 def main() -> None:

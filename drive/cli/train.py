@@ -19,7 +19,7 @@ def to_config(cfg) -> TrainConfig:
 
 @hydra.main(version_base="1.3", config_path=CONFIGS, config_name="train")
 def run(cfg: DictConfig) -> float:
-    return run_learner(cfg, TrainConfig, resume_config, train, tensorboard=lambda c: c.logger.tensorboard)
+    return run_learner(cfg, TrainConfig, resume_config, train, kind="agent", tensorboard=lambda c: c.logger.tensorboard)
 
 
 def main() -> None:

@@ -14,7 +14,7 @@ register_schema("baseline_schema", BaselineRunConfig)
 
 @hydra.main(version_base="1.3", config_path=CONFIGS, config_name="baseline")
 def run(cfg: DictConfig) -> float:
-    return run_learner(cfg, BaselineRunConfig, resume_baseline_config, train_baseline)
+    return run_learner(cfg, BaselineRunConfig, resume_baseline_config, train_baseline, kind="baseline")
 
 
 def main() -> None:

@@ -6,16 +6,14 @@
 from __future__ import annotations
 
 import logging
-from pathlib import Path
 
 import hydra
-from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 from torch.utils.tensorboard import SummaryWriter
 
 from ..training.saliency import SaliencyTrainConfig, train_saliency
 from ..training.workspace import saved_config
-from ._hydra import CONFIGS, process_group, register_schema, resume_overrides, to_schema, user_errors
+from ._hydra import CONFIGS, process_group, register_schema, start_run_folder, to_schema, user_errors
 
 register_schema("saliency_schema", SaliencyTrainConfig)
 
@@ -41,9 +39,7 @@ def run(cfg: DictConfig) -> float:
     logging.getLogger("drive").setLevel(logging.INFO)
     config = to_config(cfg)
     with user_errors(), process_group(config.device) as (here, run_dir):
-        if config.resume:
-            run_dir = Path(config.resume)
-            config = resume_config(run_dir, resume_overrides(cfg, HydraConfig.get().overrides.task))
+        run_dir, config = start_run_folder(cfg, config, "saliency", run_dir, resume_config)
         if not here.main:  # rank 0 alone writes TensorBoard, checkpoints and metrics.json
             train_saliency(config, run_dir)
             return float("nan")

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 from torch.utils.data import Dataset
 
+from ..fileio import ARRAY_FILE_ERRORS
 from .clip import Clip
 from .errors import DatasetError
 from .transforms import Letterbox, LetterboxGeometry, Resize, Transform, map_boxes
@@ -373,7 +374,7 @@ def _per_frame_array(path: Path, frames: int | None, shape: str, fits) -> np.nda
     ``frames`` rows; anything else is a :class:`DatasetError`."""
     try:
         values = np.load(path, allow_pickle=False)
-    except (OSError, ValueError, EOFError) as err:
+    except ARRAY_FILE_ERRORS as err:
         raise DatasetError(path, f"not a readable .npy array: {err}") from None
     if not fits(values) or values.dtype != np.float32:
         raise DatasetError(path, f"expected a {shape} float32 array, got {values.shape} {values.dtype}")

@@ -20,13 +20,16 @@ files have none: toa 90 at 20 fps), and any split folder name (``validation`` to
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 
+from ..fileio import ARRAY_FILE_ERRORS
 from .base import ClipRecord, VideoFileDataset
 from .clip import Clip, FeatureClip
 from .errors import DatasetError
+from .features import check_detections, check_features
 from .video import write_video
 
 SPLITS = ("training", "testing")
@@ -37,6 +40,7 @@ NUM_FRAMES = 100
 FPS = 20.0
 TOA = 90
 FEATURE_FOLDERS = ("features", "vgg16_features")
+FEATURES_MANIFEST = "features.json"  # what drive-features writes beside features/: settings and counts
 
 
 def split_name(split: str) -> str:
@@ -125,6 +129,7 @@ class DadFeatureDataset:
         self.files = sorted(p for folder in folders for p in folder.glob("*.npz"))
         if not self.files:
             raise DatasetError(folders[0], "no .npz feature files")
+        self._check_manifest(root, split, len(self.files))
         self.index: list[tuple[Path, int | None, int]] = []  # (file, row in a batch file or None, label)
         for path in self.files:
             labels = self._load(path, "labels")
@@ -138,6 +143,24 @@ class DadFeatureDataset:
         """One label per clip, in order."""
         return [label for *_, label in self.index]
 
+    @staticmethod
+    def _check_manifest(root: Path, split: str, files: int) -> None:
+        """A folder ``drive-features`` wrote knows how many clips each split has (``features.json``): one file
+        fewer (or more) is an error, not a split silently scored on what is left."""
+        path = root / FEATURES_MANIFEST
+        if not path.is_file():
+            return
+        try:
+            manifest = json.loads(path.read_text())
+            counts = manifest["summary"]["splits"] if manifest.get("complete") else {}
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as err:
+            raise DatasetError(path, f"unreadable feature manifest ({type(err).__name__}: {err})") from None
+        expected = counts.get(split, {}).get("clips") if isinstance(counts.get(split), dict) else None
+        if expected is not None and expected != files:
+            raise DatasetError(path, f"lists {expected} {split} clips but {root / 'features' / split} holds {files} "
+                                     "feature files: some are missing or foreign (run drive-features into this "
+                                     "folder again to write the missing ones)")
+
     @property
     def source(self) -> str:
         """The folder holding the split's files, to name in messages."""
@@ -149,7 +172,7 @@ class DadFeatureDataset:
             with np.load(path, allow_pickle=False) as archive:
                 names = sorted(archive.files)
                 value = archive[key] if key in names else None
-        except (OSError, ValueError) as err:
+        except ARRAY_FILE_ERRORS as err:
             raise DatasetError(path, f"unreadable feature file: {err}") from None
         if value is None:
             raise DatasetError(path, f"missing array {key!r} (has {names})")
@@ -166,26 +189,35 @@ class DadFeatureDataset:
 
     def __getitem__(self, i: int) -> FeatureClip:
         path, row, label = self.index[i]
-        with np.load(path, allow_pickle=False) as archive:
-            missing = {"data", "labels"} - set(archive.files)
-            if missing:
-                raise DatasetError(path, f"missing arrays {sorted(missing)}")
-            labels = archive["labels"]
+        try:
+            with np.load(path, allow_pickle=False) as archive:
+                missing = {"data", "labels"} - set(archive.files)
+                if missing:
+                    raise DatasetError(path, f"missing arrays {sorted(missing)}")
+                labels = archive["labels"]
 
-            def pick(key: str) -> np.ndarray:
-                value = archive[key]
-                if row is None:
-                    return value
-                if len(value) != len(labels):
-                    raise DatasetError(path, f"{key} holds {len(value)} clips but labels {len(labels)}")
-                return value[row]
+                def pick(key: str) -> np.ndarray:
+                    value = archive[key]
+                    if row is None:
+                        return value
+                    if len(value) != len(labels):
+                        raise DatasetError(path, f"{key} holds {len(value)} clips but labels {len(labels)}")
+                    return value[row]
 
-            features = pick("data").astype(np.float32)
-            det = pick("det").astype(np.float32) if "det" in archive.files else None
-            ident = pick("ID") if "ID" in archive.files else None
-            extras = {key: pick(key) for key in ("toa", "fps", "frame_size", *FEATURE_EVENTS) if key in archive.files}
-        if features.ndim != 3:
-            raise DatasetError(path, f"data must be (T, N, D) per clip, got {features.shape}")
+                features = pick("data").astype(np.float32)
+                det = pick("det").astype(np.float32) if "det" in archive.files else None
+                ident = pick("ID") if "ID" in archive.files else None
+                extras = {key: pick(key) for key in ("toa", "fps", "frame_size", *FEATURE_EVENTS)
+                          if key in archive.files}
+        except DatasetError:
+            raise
+        except ARRAY_FILE_ERRORS as err:  # empty, truncated, a member failing its CRC
+            raise DatasetError(path, f"unreadable feature file: {err}") from None
+        features = check_features(path, features, None, "data")  # (T, N, D), finite
+        if not len(features):
+            raise DatasetError(path, "data has no frames (T = 0)")
+        if det is not None:
+            det = check_detections(path, det, features)  # (T, N - 1, 6), finite, corners in order
         toa = int(extras["toa"]) if "toa" in extras else self.toa
         fps = float(extras["fps"]) if "fps" in extras else self.fps
         if label and toa < 0:

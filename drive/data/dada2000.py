@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..fileio import atomic_write_text
 from .base import (
     ClipRecord,
     VideoClipDataset,
@@ -35,7 +36,7 @@ from .base import (
 )
 from .clip import Clip
 from .errors import DatasetError
-from .video import IMAGE_SUFFIXES, atomic_write_text, read_image, write_image
+from .video import IMAGE_SUFFIXES, read_image, write_image
 
 ANNOTATION_FILE = "annotations.csv"
 SPLIT_FILES = {"training": "train_file.json", "validation": "val_file.json", "testing": "test_file.json"}

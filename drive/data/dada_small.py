@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..fileio import atomic_write_text
 from .base import (
     ClipRecord,
     VideoClipDataset,
@@ -32,7 +33,7 @@ from .base import (
 )
 from .clip import Clip
 from .errors import DatasetError
-from .video import atomic_write_text, read_frames, read_video, video_size, write_video
+from .video import read_frames, read_video, video_size, write_video
 
 PHASES = ("training", "validation", "testing")
 SPLIT_ALIASES = {"train": "training", "val": "validation", "valid": "validation", "test": "testing"}

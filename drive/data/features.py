@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..fileio import ARRAY_FILE_ERRORS
 from .base import read_lines, safe_join
 from .errors import DatasetError
 
@@ -98,7 +99,7 @@ def load_members(path: Path, keys: tuple[str, ...], optional: tuple[str, ...] = 
             if missing:
                 raise DatasetError(path, f"missing array(s) {missing} (has {sorted(names)})")
             return {key: archive[key] for key in (*keys, *optional) if key in names}
-    except (OSError, ValueError, EOFError) as err:
+    except ARRAY_FILE_ERRORS as err:
         if isinstance(err, DatasetError):
             raise
         raise DatasetError(path, f"unreadable feature file: {err}") from None
@@ -126,7 +127,21 @@ def check_detections(path: Path | str, detections: np.ndarray, features: np.ndar
     detections = detections.astype(np.float32)
     if not np.isfinite(detections).all():
         raise DatasetError(path, "detections hold NaN or inf values")
+    if problem := box_order_problem(detections):
+        raise DatasetError(path, problem)
     return detections
+
+
+def box_order_problem(boxes: np.ndarray) -> str | None:
+    """Why (T, M, >= 4) boxes are not (x1, y1, x2, y2) corners with x1 <= x2 and y1 <= y2 (the first bad one
+    named by step and slot), or None. Zero rows (padding) are in order."""
+    boxes = np.asarray(boxes)
+    bad = np.argwhere((boxes[..., 0] > boxes[..., 2]) | (boxes[..., 1] > boxes[..., 3]))
+    if not len(bad):
+        return None
+    t, slot = (int(v) for v in bad[0])
+    return (f"{len(bad)} box(es) are not (x1, y1, x2, y2) with x1 <= x2 and y1 <= y2, e.g. step {t}, slot {slot}: "
+            f"{np.round(boxes[t, slot, :4], 2).tolist()} (corners swapped, or (x, y, w, h) boxes?)")
 
 
 class ListedFeatureDataset:

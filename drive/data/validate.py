@@ -22,8 +22,6 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from . import a3d, ccd, dad, dada2000, dada_small, features
 from .base import (
     VideoClipDataset,
@@ -343,9 +341,30 @@ def validate_dad(root: Path, num_frames: int = dad.NUM_FRAMES) -> Problems:
     return problems
 
 
+def feature_clip_problems(dataset) -> tuple[list[str], tuple | None]:
+    """Every clip of a feature split read once (what training reads anyway): each file that does not read, has
+    no frames, non-finite values or detections out of order (the readers check these) or features of another
+    (slots, dim) than the split's first is a problem naming it. Returns (problems, the split's (slots, dim))."""
+    problems, shape = [], None
+    for i in range(len(dataset)):
+        try:
+            clip = dataset[i]
+        except DatasetError as err:
+            problems.append(str(err))
+            continue
+        here = tuple(clip.features.shape[1:])
+        if shape is None:
+            shape = here
+        elif here != shape:
+            where = clip.meta.get("path", clip.video_id) if isinstance(clip.meta, dict) else clip.video_id
+            problems.append(f"{where}: features of (slots, dim) {here}, but the split's first clip has {shape}")
+    return problems, shape
+
+
 def validate_dad_features(root: Path) -> Problems:
     problems = Problems()
-    splits = [s for s in dad.SPLITS if any((root / f / s).is_dir() for f in dad.FEATURE_FOLDERS)]
+    # DAD's own two splits, and the validation split drive-features writes when the source data has one
+    splits = [s for s in (*dad.SPLITS, "validation") if any((root / f / s).is_dir() for f in dad.FEATURE_FOLDERS)]
     if not splits:
         problems.add(root, f"no feature folder ({' or '.join(dad.FEATURE_FOLDERS)}/<split>)")
     inventories = []
@@ -355,13 +374,8 @@ def validate_dad_features(root: Path) -> Problems:
             continue
         inventories.append(SplitInventory(split, (ROLES[split],), str(dataset.files[0].parent),
                                           [label for *_, label in dataset.index]))
-        for i in range(len(dataset)):
-            item = problems.attempt(dataset.__getitem__, i)
-            if item is not None and item.detections is not None and len(item.detections) != len(item.features):
-                problems.add(item.meta["path"], f"det has {len(item.detections)} frames, data "
-                                                f"{len(item.features)}")
-            if item is not None and not np.isfinite(item.features).all():
-                problems.add(item.meta["path"], "data holds NaN or inf values")
+        for line in feature_clip_problems(dataset)[0]:
+            problems.append(line)
     split_checks(problems, root, inventories, check_sizes=False)
     return problems
 

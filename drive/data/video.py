@@ -261,11 +261,3 @@ def write_image(path: str | Path, image: np.ndarray) -> None:
     if not cv2.imwrite(str(tmp), bgr):
         raise OSError(f"{path}: cannot write image")
     os.replace(tmp, path)
-
-
-def atomic_write_text(path: str | Path, text: str) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = partial_path(path)
-    tmp.write_text(text)
-    os.replace(tmp, path)

@@ -20,11 +20,17 @@ seeded), ``all_positive`` (1 everywhere), ``all_negative`` (0 everywhere) and, w
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
 
+from ..fileio import ARRAY_FILE_ERRORS, atomic_write_text, partial_path
 from .protocols import evaluate
+
+
+class DumpError(ValueError):
+    """A score dump is missing, unreadable or not a score dump; the message names the file."""
 
 BASELINES = ("random", "all_positive", "all_negative", "oracle", "onset_oracle", "cue_oracle", "manoeuvre_oracle")
 ORACLE_TIME_SCALE = 1.0  # seconds
@@ -42,11 +48,16 @@ def applies(name: str, dump: dict) -> bool:
 def load_dump(path: str | Path) -> dict:
     """A score dump as per-clip lists (scores, fixations) and per-clip arrays; raises on a malformed file."""
     path = Path(path)
-    with np.load(path, allow_pickle=False) as data:
-        missing = {"scores", "lengths", "labels", "toas", "fps"} - set(data.files)
-        if missing:
-            raise ValueError(f"{path}: not a score dump (missing {sorted(missing)})")
-        raw = {k: data[k] for k in data.files}
+    if not path.is_file():
+        raise DumpError(f"{path}: no such score dump")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            missing = {"scores", "lengths", "labels", "toas", "fps"} - set(data.files)
+            raw = {k: data[k] for k in data.files} if not missing else None
+    except ARRAY_FILE_ERRORS as err:  # empty, truncated, a member failing its CRC
+        raise DumpError(f"{path}: not a readable score dump ({type(err).__name__}: {err})") from None
+    if missing:
+        raise DumpError(f"{path}: not a score dump (missing {sorted(missing)})")
     lengths = raw["lengths"].astype(int)
     clip = {key: [raw[key][i, :n] for i, n in enumerate(lengths)]
             for key in ("scores", "fixations", "gt_fixations", "gt_fixation_mask", "risk") if key in raw}
@@ -126,6 +137,13 @@ def markdown(results: dict[str, dict[str, dict]]) -> str:
     return "\n\n".join(blocks) + "\n"
 
 
+def _save_figure(figure, path: Path) -> None:
+    """A PNG written under a temporary name and renamed into place (a crash never leaves half a picture)."""
+    tmp = partial_path(path)
+    figure.savefig(tmp, dpi=100)
+    os.replace(tmp, path)
+
+
 def plots(dump: dict, out_dir: str | Path) -> list[Path]:
     """Precision-recall and ROC (video level, max score before the accident), lead time against recall, and
     per-video score curves with the accident marked. PNG files; returns their paths."""
@@ -164,7 +182,7 @@ def plots(dump: dict, out_dir: str | Path) -> list[Path]:
     axes[2].set(xlabel="recall", ylabel="mean lead time (s)", title="time to accident against recall")
     figure.tight_layout()
     paths.append(out_dir / "curves.png")
-    figure.savefig(paths[-1], dpi=100)
+    _save_figure(figure, paths[-1])
     plt.close(figure)
     count = min(12, len(labels))
     figure, axes = plt.subplots((count + 3) // 4, 4, figsize=(13, 2.4 * ((count + 3) // 4)), squeeze=False)
@@ -178,7 +196,7 @@ def plots(dump: dict, out_dir: str | Path) -> list[Path]:
         ax.axis("off")
     figure.tight_layout()
     paths.append(out_dir / "scores.png")
-    figure.savefig(paths[-1], dpi=100)
+    _save_figure(figure, paths[-1])
     plt.close(figure)
     return paths
 
@@ -186,5 +204,5 @@ def plots(dump: dict, out_dir: str | Path) -> list[Path]:
 def write_report(results: dict, out_dir: str | Path) -> None:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "metrics.json").write_text(json.dumps(results, indent=2))
-    (out_dir / "metrics.md").write_text(markdown(results))
+    atomic_write_text(out_dir / "metrics.json", json.dumps(results, indent=2))
+    atomic_write_text(out_dir / "metrics.md", markdown(results))

@@ -114,9 +114,27 @@ def summarize(records: list[dict]) -> dict[str, dict[str, float]]:
     return {metric: interval([r[metric] for r in records if metric in r]) for metric in sorted(set().union(*numeric))}
 
 
+class RunFileError(ValueError):
+    """A run's results file is missing, unreadable or damaged; the message names it."""
+
+
+def read_results(run: str | Path) -> dict:
+    """A run's ``results.json``; raises :class:`RunFileError` naming the file and what is wrong with it."""
+    path = Path(run) / "results.json"
+    try:
+        results = json.loads(path.read_text())
+    except OSError as err:
+        raise RunFileError(f"{path}: cannot be read ({err.strerror or err})") from None
+    except ValueError as err:
+        raise RunFileError(f"{path}: not valid JSON ({err}); the file is damaged or was cut short") from None
+    if not isinstance(results, dict):
+        raise RunFileError(f"{path}: not a run's results (a JSON {type(results).__name__}, not an object)")
+    return results
+
+
 def aggregate(sweep: str | Path, split: str = "test") -> dict[str, dict[str, dict[str, float]]]:
     """{configuration: {metric: interval}} of the ``split`` metrics in each run's ``results.json``."""
-    return {name: summarize([json.loads((run / "results.json").read_text())[split] for run in runs])
+    return {name: summarize([read_results(run)[split] for run in runs])
             for name, runs in runs_by_configuration(sweep).items()}
 
 

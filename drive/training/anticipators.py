@@ -23,6 +23,7 @@ import torch
 from ..baselines import BaselineConfig, accident_scores, build_baseline, collate_features, config_problems
 from ..data import open_dataset
 from ..data.errors import DatasetError
+from ..data.validate import feature_clip_problems
 from ..evaluation.protocols import PROTOCOLS, evaluate
 from .episodes import EVENT_KEYS, event_step
 from .preflight import PreflightError, _at_least, _choice, device_problems, metric_names
@@ -169,15 +170,33 @@ class BaselineWorkspace(Workspace):
             except (DatasetError, ValueError) as err:
                 problems.append(f"data.{'val' if role == 'validation' else role}_split={split}: {err}")
                 continue
-            labels = set(clip_labels(dataset))
-            if role != "train" and labels != {0, 1}:
+            labels = clip_labels(dataset)
+            if role != "train" and set(labels) != {0, 1}:
                 problems.append(f"{data.root} {split}: needs accident and normal clips (AUC and AP need both); "
-                                f"has only label {labels}")
-            first = dataset[0]
-            shapes[split] = first.features.shape[1:]
+                                f"has only label {set(labels)}")
+            if role == "train" and data.val_split is None:
+                problems += self._hold_out_problems(split, np.array(labels))
+            split_problems, shape = feature_clip_problems(dataset)
+            problems += split_problems
+            if shape is not None:
+                shapes[split] = shape
         if len(set(shapes.values())) > 1:
             problems.append(f"{data.root}: the splits' features differ in (slots, dim): {shapes}")
         return problems
+
+    def _hold_out_problems(self, split: str, labels: np.ndarray) -> list[str]:
+        """The validation clips held out of the training split (``data.val_split=null``) must leave both a
+        validation split with both classes and clips to train on."""
+        fraction = self.cfg.data.val_from_train
+        if set(labels.tolist()) != {0, 1}:
+            return [f"{self.cfg.data.root} {split}: data.val_split=null holds validation clips out of the training "
+                    f"split, which then needs accident and normal clips; it has only label {set(labels.tolist())}"]
+        held = held_out(labels, fraction)
+        if len(held) >= len(labels):
+            return [f"{self.cfg.data.root} {split}: data.val_from_train={fraction} holds out {len(held)} of its "
+                    f"{len(labels)} clips (at least one per class), leaving none to train on: give a validation "
+                    "split (data.val_split) or more training clips"]
+        return []
 
     def setup(self, resumed: dict | None) -> None:
         cfg = self.cfg

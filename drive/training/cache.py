@@ -20,8 +20,8 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from ..data.video import atomic_write_text
 from ..env import EnvConfig, make_observer
+from ..fileio import atomic_write_text
 from ..vision.attention import frames_key
 from . import distributed
 from .preflight import (

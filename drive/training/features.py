@@ -29,7 +29,6 @@ import hashlib
 import json
 import logging
 import re
-import zipfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from types import SimpleNamespace
@@ -38,9 +37,10 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from ..data.dad import FEATURES_MANIFEST
 from ..data.errors import DatasetError
-from ..data.video import atomic_write_text
-from ..fileio import partial_path
+from ..data.features import box_order_problem
+from ..fileio import ARRAY_FILE_ERRORS, atomic_write_text, partial_path
 from ..seeding import seed_everything
 from ..vision.attention import to_tensor
 from ..vision.objects import frame_feature, roi_align
@@ -50,7 +50,7 @@ from .saliency import DataConfig, SaliencyModelConfig, build_model, ensure_data,
 
 log = logging.getLogger("drive.training.features")
 
-MANIFEST = "features.json"
+MANIFEST = FEATURES_MANIFEST
 SOURCES = ("synthetic", "file")
 EVENTS = ("onset", "cue", "near_miss_onset")
 
@@ -121,6 +121,8 @@ def preflight(cfg: FeaturesConfig) -> dict:
     if not problems:
         ensure_data(cfg.data)
         problems += data_problems(cfg.data, _splits(cfg))
+    if not problems:
+        problems += _collision_problems(cfg)
     if not problems and cfg.boxes.source == "file":
         problems += _detection_problems(cfg)
     if not problems and cfg.boxes.source == "synthetic":
@@ -143,6 +145,31 @@ def _detection_problems(cfg: FeaturesConfig) -> list[str]:
         if missing:
             problems.append(f"boxes.detections={folder}: no detections for {len(missing)} of the {len(records)} "
                             f"{split} videos, e.g. {folder / missing[0]}.npy")
+        for record in records:  # every file read once, here, so that a bad one stops the run before compute
+            path = folder / f"{record.video_id}.npy"
+            if not path.is_file():
+                continue
+            try:
+                problem = detection_file_problem(np.load(path, allow_pickle=False))
+            except ARRAY_FILE_ERRORS as err:
+                problem = f"unreadable detections: {err}"
+            if problem:
+                problems.append(f"{path}: {problem}")
+    return problems
+
+
+def _collision_problems(cfg: FeaturesConfig) -> list[str]:
+    """Two video ids of a split that would share one feature file (``a+b`` and ``a_b`` both give ``a_b.npz``):
+    one clip would have no features, so the run is refused naming both."""
+    problems = []
+    for split in _splits(cfg).values():
+        seen: dict[str, str] = {}
+        for record in open_split(cfg.data, split, maps=False).records:
+            stem = clip_stem(record.video_id)
+            if stem in seen:
+                problems.append(f"{cfg.data.root} {split}: video ids {seen[stem]!r} and {record.video_id!r} both "
+                                f"map to the feature file {split}/{stem}.npz; rename one of the videos")
+            seen.setdefault(stem, record.video_id)
     return problems
 
 
@@ -222,16 +249,25 @@ def user_boxes(folder: str | Path, clip) -> np.ndarray:
         raise DatasetError(path, f"no detections for video {clip.video_id}")
     try:
         boxes = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as err:
+    except ARRAY_FILE_ERRORS as err:
         raise DatasetError(path, f"unreadable detections: {err}") from None
     frames = clip.frame_indices if clip.frame_indices is not None else np.arange(clip.num_frames)
     if boxes.ndim != 3 or boxes.shape[-1] != 6:
         raise DatasetError(path, f"detections must be (frames, boxes, 6), got {boxes.shape}")
     if len(boxes) <= int(frames.max()):
         raise DatasetError(path, f"detections cover {len(boxes)} frames; the clip reads frame {int(frames.max())}")
-    if not np.isfinite(boxes).all():
-        raise DatasetError(path, "detections hold NaN or infinite values")
+    if problem := detection_file_problem(boxes):
+        raise DatasetError(path, problem)
     return boxes[frames]
+
+
+def detection_file_problem(boxes: np.ndarray) -> str | None:
+    """What is wrong with a user's (frames, boxes, 6) detection array, or None."""
+    if boxes.ndim != 3 or boxes.shape[-1] != 6:
+        return f"detections must be (frames, boxes, 6), got {boxes.shape}"
+    if not np.isfinite(boxes).all():
+        return "detections hold NaN or infinite values"
+    return box_order_problem(boxes)
 
 
 class FeatureWriter:
@@ -318,7 +354,7 @@ def _intact(path: Path) -> bool:
     try:
         with np.load(path, allow_pickle=False) as archive:
             return {"data", "det", "labels", "ID", "toa"} <= set(archive.files) and archive["data"].ndim == 3
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile):
+    except ARRAY_FILE_ERRORS:
         log.warning("%s is damaged; computing it again", path)
         return False
 

@@ -25,10 +25,11 @@ from ..agent import AgentConfig, build_agent
 from ..data import Clip, Letterbox
 from ..data.errors import DatasetError
 from ..data.transforms import LetterboxGeometry
-from ..data.video import VideoStreamWriter, atomic_write_text, count_frames, iter_frames, read_header
+from ..data.video import VideoStreamWriter, count_frames, iter_frames, read_header
 from ..env import EnvConfig, make_observer
 from ..env.actions import action_to_fixation, action_to_score
 from ..env.dashcam import render_attention
+from ..fileio import atomic_write_text
 from ..vision.attention import AttentionObserver, to_tensor
 from ..vision.saliency import load_saliency_checkpoint
 from .checkpoints import load_checkpoint
@@ -288,6 +289,13 @@ def predict(video: str | Path, checkpoint: str | Path, out_dir: str | Path, over
                 writer.write(with_curve(render_step(s.frame, s.fused, s.looked_at), np.asarray(scores), total))
     else:
         rows = [s.row for s in steps]
+    # a container's count may be one frame off for some codecs; more than that missing is a damaged file
+    declared = expected_steps(video, header.frame_count, sampling.interval) if header.frame_count else 0
+    if len(rows) < math.ceil((header.frame_count - 1) / sampling.interval):
+        warnings.append(f"{video}: the container declares {header.frame_count} frames ({declared} steps) but only "
+                        f"{len(rows)} step(s) decoded; the file may be truncated or damaged, and the predictions "
+                        f"cover its first {len(rows) / sampling.step_fps:.2f} s only")
+        log.warning(warnings[-1])
     atomic_write_text(out_dir / "predictions.json", json.dumps({
         "video": str(video), "fps": sampling.step_fps, "frame_size": list(frame_size),
         "source_fps": sampling.source_fps, "interval": sampling.interval, "source_size": list(source_size),

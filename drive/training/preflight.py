@@ -227,8 +227,29 @@ def check_train(cfg, prepare=None, world_size: int = 1) -> None:
         if len(tab.grid) != 2 or min(tab.grid) < 1 or tab.score_bins < 2:
             problems.append(f"algo.tabular: the action grid needs score_bins >= 2 and grid=[columns, rows] >= 1, "
                             f"got score_bins={tab.score_bins}, grid={list(tab.grid)}")
+        if not problems:
+            problems += _codebook_problems(cfg)
     if problems:
         raise PreflightError(problems)
+
+
+def _codebook_problems(cfg) -> list[str]:
+    """The tabular learners fit ``algo.tabular.cells`` k-means cells on the states of ``fit_clips`` training
+    clips: at most one state per step, so the clips' steps (from the split's list, nothing decoded) must be at
+    least the cells, or the fit would fail after the saliency pretraining."""
+    from .saliency import open_split
+    from .workspace import limit_clips
+
+    tab, data = cfg.algo.tabular, cfg.data
+    train = open_split(data, data.train_split, train=True, maps=False)
+    records = train.records
+    chosen = limit_clips(limit_clips(list(range(len(records))), cfg.train.max_train_clips), tab.fit_clips)
+    steps = sum(len(records[i].sampled_indices(data.frame_interval)) for i in chosen)
+    if steps < tab.cells:
+        return [f"algo.tabular.cells={tab.cells}: the codebook is fitted on the states of {len(chosen)} training "
+                f"clip(s) (algo.tabular.fit_clips={tab.fit_clips}), which give at most {steps} distinct states; "
+                f"set algo.tabular.cells to at most {steps}, or fit on more or longer clips"]
+    return []
 
 
 def _reinforce_problems(cfg) -> list[str]:

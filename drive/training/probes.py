@@ -180,15 +180,27 @@ class ProbeWorkspace(Workspace):
         self.device = resolve_device(cfg.device)
 
     def _meta_problems(self) -> list[str]:
-        """The synthetic extras the probe needs, checked on the first training clip."""
-        needs = [k for k, on in (("kinematics", self.cfg.probe.features == "kinematics"),
-                                 ("onset", self.cfg.probe.labels == "onset")) if on]
+        """The synthetic extras the probe needs, checked for every clip of every split it reads (their files'
+        presence: nothing is decoded), so that one clip without them stops the run before any compute."""
+        needs = [(key, path) for key, path, on in (
+            ("kinematics", "kinematics_path", self.cfg.probe.features == "kinematics"),
+            ("onset", "events_path", self.cfg.probe.labels == "onset")) if on]
         if not needs:
             return []
-        clip = open_split(self.cfg.data, self.cfg.data.train_split)[0]
-        return [f"{self.cfg.data.root}: clip {clip.video_id} has no {key!r} (only the synthetic generator writes "
-                f"it), which probe.{'features' if key == 'kinematics' else 'labels'} needs"
-                for key in needs if key not in clip.meta]
+        problems = []
+        data = self.cfg.data
+        for split in dict.fromkeys(s for s in (data.train_split, data.val_split, data.test_split) if s):
+            dataset = open_split(data, split, maps=False)
+            for key, where in needs:
+                option = "probe.features=kinematics" if key == "kinematics" else "probe.labels=onset"
+                found = [(record, getattr(dataset, where)(record)) for record in dataset.records]
+                lacking = [(record, path) for record, path in found if path is None or not path.is_file()]
+                if lacking:
+                    record, path = lacking[0]
+                    problems.append(f"{data.root} {split}: {len(lacking)} of {len(found)} clips have no {key!r} "
+                                    f"file, e.g. {record.video_id} ({path or 'this layout has none'}; only the "
+                                    f"synthetic generator writes it), which {option} needs")
+        return problems
 
     def setup(self, resumed: dict | None) -> None:
         cfg = self.cfg

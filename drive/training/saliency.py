@@ -33,13 +33,14 @@ from tqdm import tqdm
 
 from ..data import open_dataset
 from ..data.synthetic.pipeline import ensure_synthetic
-from ..data.video import atomic_write_text
 from ..evaluation.saliency import fixation_map_from_points, saliency_scores
+from ..fileio import atomic_write_text
 from ..seeding import derive_rng, restore_rng_states, rng_states, seed_everything
 from ..vision.saliency import build_saliency_model, kld_cc_loss, load_saliency_checkpoint, mlnet_loss
 from . import distributed
 from .checkpoints import CheckpointError, code_version, keep_last, load_checkpoint, save_checkpoint
 from .preflight import check_saliency
+from .run_folder import claim_run_folder, write_run_record
 from .workspace import RUN_CONFIG
 
 log = logging.getLogger("drive.training.saliency")
@@ -272,6 +273,8 @@ def train_saliency(cfg: SaliencyTrainConfig, run_dir: str | Path, writer=None, r
     here = distributed.world()
     resume = resume or bool(cfg.resume)
     seed_everything(cfg.seed, cfg.deterministic)
+    if not resume:
+        claim_run_folder(run_dir, "saliency")  # a new run: an absent or empty folder, nothing overwritten
     if preflight:  # drive-train's own preflight has checked its pretraining stage already
         # Rank 0 checks first (and may generate the synthetic data); the others then check what it prepared.
         if not here.main:
@@ -284,6 +287,7 @@ def train_saliency(cfg: SaliencyTrainConfig, run_dir: str | Path, writer=None, r
     if here.main and not resume:
         atomic_write_text(run_dir / RUN_CONFIG, json.dumps(asdict(cfg), indent=2))
     device = resolve_device(cfg.device)
+    write_run_record(run_dir, "saliency", device, resumed=resume)
     train_set = open_split(cfg.data, cfg.data.train_split, train=True)
     val_set = open_split(cfg.data, cfg.data.val_split)
     model = build_model(cfg.saliency).to(device)

@@ -29,12 +29,13 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from ..data.video import atomic_write_text
+from ..fileio import atomic_write_text
 from ..seeding import restore_rng_states, rng_states, seed_everything
 from . import distributed
 from .checkpoints import CheckpointError, code_version, keep_last, load_checkpoint, machine_info, save_checkpoint
 from .episodes import save_scores
 from .rollout import NonFiniteError
+from .run_folder import APPS, claim_run_folder, folder_kind, write_run_record
 
 log = logging.getLogger("drive.training")
 
@@ -129,9 +130,13 @@ class Workspace(ABC):
         started = time.perf_counter()
         cfg = self.cfg
         seed_everything(cfg.seed, cfg.deterministic)
+        if not cfg.resume:
+            claim_run_folder(self.run_dir, self.kind)  # a new run: an absent or empty folder, nothing overwritten
         self.preflight()
         if not cfg.resume and self.world.main:
             atomic_write_text(self.run_dir / RUN_CONFIG, json.dumps(asdict(cfg), indent=2))
+        write_run_record(self.run_dir, self.kind, distributed.device_for(getattr(cfg, "device", "cpu")),
+                         resumed=bool(cfg.resume))
         found = latest_epoch_checkpoint(self.run_dir, self.kind) if cfg.resume else None
         resumed = found[1] if found else None
         rng = None if resumed is None else resumed["rng"]
@@ -267,10 +272,11 @@ def _check_run_folder(run_dir: Path, kind: str, app: str) -> None:
                               "(the folder holding checkpoints/ and config.json)"])
     if not run_dir.is_dir():
         raise PreflightError([f"resume={run_dir}: no such run folder"])
+    found = folder_kind(run_dir)
+    if found is not None and found != kind:
+        raise PreflightError([f"resume={run_dir} is a {APPS[found]} run folder, not a {app} run: continue it with "
+                              f"{APPS[found]} resume={run_dir}"])
     if not (run_dir / RUN_CONFIG).is_file() and not epoch_checkpoints(run_dir, kind):
-        for other, name in (("saliency", "drive-train-saliency"), ("agent", "drive-train"), ("probe", "drive-probe")):
-            if other != kind and list((run_dir / "checkpoints").glob(f"{other}_epoch_*.pt")):
-                raise PreflightError([f"resume={run_dir} is a {name} run folder, not a {app} run"])
         raise PreflightError([f"resume={run_dir}: not a {app} run folder (no {RUN_CONFIG} and no "
                               f"checkpoints/{kind}_epoch_*.pt)"])
 

@@ -38,3 +38,14 @@ def write_feature_dataset(root: str | Path, train: int = 24, val: int = 8, test:
     for offset, (split, count) in enumerate((("training", train), ("validation", val), ("testing", test))):
         write_feature_split(root, split, count, seed + offset)
     return Path(root)
+
+
+SMALL = {"embed_dim": 8, "hidden_dim": 8, "att_dim": 8, "latent_dim": 4}
+
+
+def small(name: str, **sizes) -> dict:
+    """Small sizes (``SMALL`` updated by ``sizes``) for the model ``name``, only those it reads: a size set for a
+    model that does not read it is refused."""
+    from drive.baselines.config import READ_BY
+
+    return {key: value for key, value in {**SMALL, **sizes}.items() if name in READ_BY.get(key, (name,))}

@@ -24,9 +24,8 @@ from drive.baselines.losses import uncertainty_ranking_loss, video_loss
 from drive.baselines.ustring import uncertainties
 from drive.vision.objects import roi_align
 
-from .builders import feature_clip
+from .builders import feature_clip, small
 
-SMALL = {"embed_dim": 8, "hidden_dim": 8, "att_dim": 8, "latent_dim": 4}
 VARIANTS = [(name, "none") for name in NAMES] + [("dsta", "score")]
 
 
@@ -46,7 +45,7 @@ def two_clip_batch() -> FeatureBatch:
 @pytest.mark.parametrize(("name", "fusion"), VARIANTS)
 def test_forward_backward_shapes(name, fusion):
     batch = batch_of(3, steps=7, objects=3, dim=5)
-    model = build_baseline(BaselineConfig(name=name, fusion=fusion, **SMALL), feature_dim=5, num_objects=3)
+    model = build_baseline(BaselineConfig(name=name, fusion=fusion, **small(name)), feature_dim=5, num_objects=3)
     out = model(batch)
     assert out["logits"].shape == (3, 7, 2)
     if name != "ustring":
@@ -100,7 +99,7 @@ def test_auxiliary_losses_by_hand():
 @pytest.mark.parametrize("name", NAMES)
 def test_model_loss_is_the_papers_weighted_sum(name):
     batch = two_clip_batch()
-    cfg = BaselineConfig(name=name, **SMALL)
+    cfg = BaselineConfig(name=name, **small(name))
     model = build_baseline(cfg, feature_dim=4, num_objects=1)
     out = {"logits": torch.zeros(2, 3, 2), "object_logits": torch.zeros(2, 3, 2),
            "video_logits": torch.zeros(2, 2), "epistemic": torch.tensor([[0.1, 0.3, 0.2], [0.0, 0.2, 0.0]]),
@@ -166,7 +165,7 @@ def test_bayesian_linear_log_probabilities():
 
 def test_ustring_scores_are_deterministic_in_eval_and_uncertainty_is_seeded():
     batch = batch_of(2)
-    model = build_baseline(BaselineConfig(name="ustring", **SMALL), 8, 3).eval()
+    model = build_baseline(BaselineConfig(name="ustring", **small("ustring")), 8, 3).eval()
     assert torch.equal(model(batch)["logits"], model(batch)["logits"])
     first, second = model.uncertainty(batch, samples=4), model.uncertainty(batch, samples=4)
     assert torch.equal(first["epistemic"], second["epistemic"])
@@ -187,7 +186,7 @@ def test_roi_align_samples_the_box():
 def test_a_short_fit_drops_the_loss_and_beats_random(name, fusion):
     torch.manual_seed(0)
     train, held = batch_of(48, seed=1), batch_of(32, seed=2)
-    cfg = BaselineConfig(name=name, fusion=fusion, dropout=0.0, **{**SMALL, "hidden_dim": 16, "embed_dim": 16})
+    cfg = BaselineConfig(name=name, fusion=fusion, dropout=0.0, **small(name, hidden_dim=16, embed_dim=16))
     model = build_baseline(cfg, 8, 3)
     optimizer = torch.optim.Adam(model.parameters(), lr=5e-3)
     losses = []

@@ -60,3 +60,41 @@ def test_a_file_that_is_not_a_dump(tmp_path):
     np.savez(tmp_path / "x.npz", a=np.zeros(3))
     with pytest.raises(ValueError, match="not a score dump"):
         load_dump(tmp_path / "x.npz")
+
+
+def test_drive_eval_replaces_nothing_unasked_and_checks_the_folder_first(tmp_path, capsys):
+    save_scores(tmp_path / "test_scores.npz", played())
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "metrics.json").write_text("mine")
+    assert eval_main([str(tmp_path / "test_scores.npz"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"--out {out} already holds metrics.json; pass --overwrite" in err
+    assert (out / "metrics.json").read_text() == "mine" and sorted(p.name for p in out.iterdir()) == ["metrics.json"]
+    assert eval_main([str(tmp_path / "test_scores.npz"), "--out", str(out), "--overwrite"]) == 0
+    assert "model" in json.loads((out / "metrics.json").read_text())
+    (tmp_path / "a_file").write_text("x")
+    assert eval_main([str(tmp_path / "test_scores.npz"), "--out", str(tmp_path / "a_file")]) == 2
+    assert "is a file, not a folder" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("damage", ["truncated", "empty", "crc"])
+def test_a_damaged_dump_is_named(tmp_path, capsys, damage):
+    import zipfile
+
+    path = tmp_path / "test_scores.npz"
+    save_scores(path, played())
+    raw = bytearray(path.read_bytes())
+    if damage == "truncated":
+        raw = raw[: len(raw) // 2]
+    elif damage == "empty":
+        raw = bytearray()
+    else:  # one byte of a member's data flipped: only its CRC says so
+        info = zipfile.ZipFile(path).getinfo("scores.npy")
+        raw[info.header_offset + 30 + len(info.filename) + len(info.extra) + 100] ^= 255
+    path.write_bytes(bytes(raw))
+    with pytest.raises(ValueError, match=f"{path}: not a readable score dump"):
+        load_dump(path)
+    assert eval_main([str(path), "--out", str(tmp_path / "eval")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {path}: not a readable score dump") and "Traceback" not in err

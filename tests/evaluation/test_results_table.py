@@ -138,3 +138,33 @@ def test_runs_on_different_test_splits_are_refused(tmp_path):
     fake_run(sweep / "odd", ["seed=9", "experiment=drive", "train.epochs=2"], True, 9, ids=("e", "f", "g", "h"))
     with pytest.raises(SystemExit, match="another test split"):
         script().main([str(sweep), "--out", str(tmp_path / "results.md")])
+
+
+@pytest.mark.parametrize("name", ["make_results_table", "aggregate_runs", "comparison_table"])
+def test_a_damaged_results_file_is_named_without_a_traceback(tmp_path, name):
+    import subprocess
+    import sys
+
+    sweep = fake_sweep(tmp_path / "sweep", seeds=2)
+    damaged = sweep / "1" / "results.json"
+    damaged.write_text(damaged.read_text()[:50])  # cut short, as a full disk or a kill would leave it
+    args = {"make_results_table": [str(sweep), "--out", str(tmp_path / "results.md")],
+            "aggregate_runs": [str(sweep)],
+            "comparison_table": [f"A={sweep / '0'}", f"B={sweep / '1'}", "--costs"]}[name]
+    done = subprocess.run([sys.executable, str(SCRIPTS / f"{name}.py"), *args], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode != 0 and "Traceback" not in done.stderr, done.stderr[-2000:]
+    assert f"{damaged}: not valid JSON" in done.stderr
+
+
+def test_a_damaged_score_dump_is_named_by_the_comparison_table(tmp_path):
+    import subprocess
+    import sys
+
+    sweep = fake_sweep(tmp_path / "sweep", seeds=1)
+    dump = sweep / "1" / "test_scores.npz"
+    dump.write_bytes(dump.read_bytes()[:300])
+    done = subprocess.run([sys.executable, str(SCRIPTS / "comparison_table.py"), f"A={sweep / '0'}",
+                           f"B={sweep / '1'}"], capture_output=True, text=True, timeout=120)
+    assert done.returncode != 0 and "Traceback" not in done.stderr, done.stderr[-2000:]
+    assert f"error: {dump}: not a readable score dump" in done.stderr

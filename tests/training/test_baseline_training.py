@@ -25,9 +25,7 @@ from drive.training.checkpoints import load_checkpoint
 from drive.training.predict import load_run
 from drive.training.preflight import PreflightError
 
-from ..baselines.builders import write_feature_dataset, write_feature_split
-
-SMALL = {"embed_dim": 8, "hidden_dim": 8, "att_dim": 8, "latent_dim": 4}
+from ..baselines.builders import small, write_feature_dataset, write_feature_split
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +35,7 @@ def features(tmp_path_factory):
 
 def config(root, name="ustring", epochs=2, **data) -> BaselineRunConfig:
     return BaselineRunConfig(data=FeatureDataConfig(root=str(root), **data),
-                             baseline=BaselineConfig(name=name, **SMALL),
+                             baseline=BaselineConfig(name=name, **small(name)),
                              train=BaselineLoop(epochs=epochs, batch_clips=4, lr=5e-3))
 
 

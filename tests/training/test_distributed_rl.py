@@ -39,7 +39,9 @@ def test_two_processes_keep_identical_agents_and_write_once(tiny_root, tiny_sali
     assert played[0] and played[1]
     # rank 0 alone wrote into the run folder
     assert sorted(p.name for p in run.iterdir()) == [".hydra", "checkpoints", "config.json", "results.json",
-                                                      "results.md", "tb", "test_scores.npz", "train.log"]
+                                                      "results.md", "run.json", "tb", "test_scores.npz", "train.log"]
+    launch, = json.loads((run / "run.json").read_text())["launches"]  # how it ran: 2 gloo processes
+    assert launch["world_size"] == 2 and launch["backend"] == "gloo" and launch["devices"] == ["cpu", "cpu"]
     assert len(list((run / "tb").iterdir())) == 1
     with pytest.raises(PreflightError, match="written by a run on 2 process"):
         train(resume_config(run, {"train.epochs": 2}), run)  # one process cannot continue two buffers

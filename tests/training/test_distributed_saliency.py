@@ -98,8 +98,11 @@ def test_two_processes_train_what_one_does_and_a_killed_run_resumes(tiny_root, t
         assert ours["train_loss"] == pytest.approx(reference["train_loss"], rel=1e-5)
     assert metrics["test"]["clips"] == 4 and metrics["test"]["cc"] == pytest.approx(one["test"]["cc"], abs=1e-5)
     # rank 0 alone wrote into the run folder: one log, one config, one Hydra record per launch
-    assert sorted(p.name for p in run.iterdir()) == [".hydra", "checkpoints", "config.json", "metrics.json", "tb",
-                                                      "train_saliency.log"]
+    assert sorted(p.name for p in run.iterdir()) == [".hydra", "checkpoints", "config.json", "metrics.json",
+                                                      "run.json", "tb", "train_saliency.log"]
+    record = json.loads((run / "run.json").read_text())  # the killed launch and its resume, each on 2 processes
+    assert record["app"] == "drive-train-saliency" and [r["resume"] for r in record["launches"]] == [False, True]
+    assert all(r["world_size"] == 2 and r["backend"] == "gloo" for r in record["launches"])
     assert len(list((run / "tb").iterdir())) == 2  # one event file per launch, rank 0's
 
 

@@ -149,3 +149,41 @@ def test_the_vgg16_trunk_from_a_weights_file_is_a_backbone(tiny_root, tmp_path):
     saved = json.loads((tmp_path / "vgg" / "features.json").read_text())["settings"]["backbone"]
     assert saved["vgg16_weights_sha256"] == file_digest(weights) and "pretrained_here" not in saved
     assert not (tmp_path / "vgg" / "saliency").exists()  # nothing pretrained: the trunk is used as it is
+
+
+def test_bad_user_detections_anywhere_are_refused_before_compute(tiny_root, tiny_saliency, tmp_path):
+    detections = tmp_path / "detections"
+    for path in (tiny_root / "testing" / "boxes").glob("*/*_boxes.npy"):
+        target = detections / path.parent.name / path.name.replace("_boxes", "")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(path, target)
+    last, first = sorted(detections.glob("*/*.npy"))[-1], sorted(detections.glob("*/*.npy"))[0]
+    boxes = np.load(last)
+    np.save(last, boxes[..., [2, 3, 0, 1, 4, 5]])  # (x2, y2, x1, y1): corners swapped
+    boxes = np.load(first)
+    boxes[0, 0, 0] = np.nan
+    np.save(first, boxes)
+    cfg = config(tiny_root, tiny_saliency, tmp_path / "out", source="file", detections=str(detections))
+    cfg.data.train_split, cfg.data.val_split = "testing", None
+    with pytest.raises(PreflightError) as err:
+        write_features(cfg)
+    text = str(err.value)
+    assert f"{last}: " in text and "are not (x1, y1, x2, y2) with x1 <= x2" in text
+    assert f"{first}: detections hold NaN or infinite values" in text
+    assert not (tmp_path / "out").exists()
+
+
+def test_two_video_ids_sharing_a_feature_file_are_refused(monkeypatch, tiny_root, tiny_saliency, tmp_path):
+    from types import SimpleNamespace
+
+    import drive.training.features as features
+
+    ids = ["Normal/a+b", "Normal/a_b", "Normal/c"]
+    monkeypatch.setattr(features, "open_split", lambda data, split, maps=True: SimpleNamespace(
+        records=[SimpleNamespace(video_id=i) for i in ids]))
+    cfg = config(tiny_root, tiny_saliency, tmp_path / "out")
+    problems = features._collision_problems(cfg)
+    assert problems and all("video ids 'Normal/a+b' and 'Normal/a_b' both map to the feature file" in p and
+                            "Normal__a_b.npz" in p for p in problems)
+    ids[1] = "Normal/a-b"
+    assert features._collision_problems(cfg) == []

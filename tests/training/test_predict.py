@@ -253,3 +253,39 @@ def test_five_minute_1080p_video_stays_under_600_mb(checkpoint, tmp_path):
     assert count_frames(tmp_path / "out" / "overlay.mp4") == 1800
     assert len(json.loads((tmp_path / "out" / "predictions.json").read_text())["steps"]) == 1800
     assert "6.00 steps per second" in stderr  # 6 fps gives every frame: 20% faster than trained
+
+
+def test_the_default_folder_is_one_per_video_path_and_nothing_is_replaced_unasked(checkpoint, tmp_path,
+                                                                                   monkeypatch, capsys):
+    """DADA-2000's categories each have a 001.avi: two of them get two folders; a second run into one folder is
+    refused unless --overwrite, which also removes the earlier run's overlay when it writes none."""
+    monkeypatch.chdir(tmp_path)
+    a = noise_video(tmp_path / "1" / "001.avi", 6, FRAME_SIZE, STEP_FPS, seed=1)
+    b = noise_video(tmp_path / "2" / "001.avi", 6, FRAME_SIZE, STEP_FPS, seed=2)
+    assert predict_main([str(a), "--checkpoint", str(checkpoint), "--overlay"]) == 0
+    assert predict_main([str(b), "--checkpoint", str(checkpoint)]) == 0
+    folders = sorted((tmp_path / "predictions").iterdir())
+    assert len(folders) == 2 and all(f.name.startswith("001-") for f in folders)
+    videos = {json.loads((f / "predictions.json").read_text())["video"]: f for f in folders}
+    assert set(videos) == {str(a), str(b)} and (videos[str(a)] / "overlay.mp4").is_file()
+    capsys.readouterr()
+    before = (videos[str(a)] / "predictions.csv").read_text()
+    assert predict_main([str(b), "--checkpoint", str(checkpoint), "--out", str(videos[str(a)])]) == 2
+    err = capsys.readouterr().err
+    assert "already holds predictions.csv, predictions.json, overlay.mp4; pass --overwrite" in err
+    assert (videos[str(a)] / "predictions.csv").read_text() == before  # nothing replaced
+    assert predict_main([str(b), "--checkpoint", str(checkpoint), "--out", str(videos[str(a)]), "--overwrite"]) == 0
+    assert json.loads((videos[str(a)] / "predictions.json").read_text())["video"] == str(b)
+    assert not (videos[str(a)] / "overlay.mp4").exists()  # not video a's overlay beside video b's numbers
+
+
+def test_a_truncated_video_is_predicted_with_a_warning(checkpoint, tmp_path):
+    video = noise_video(tmp_path / "whole.avi", 40, FRAME_SIZE, STEP_FPS)
+    cut = tmp_path / "cut.avi"
+    cut.write_bytes(video.read_bytes()[: video.stat().st_size // 3])
+    result = predict(cut, checkpoint, tmp_path / "out")
+    assert 0 < len(result["steps"]) < 40
+    warning, = [w for w in result["warnings"] if "truncated" in w]
+    assert warning.startswith(f"{cut}: the container declares 40 frames (40 steps) but only {len(result['steps'])}")
+    assert json.loads((tmp_path / "out" / "predictions.json").read_text())["warnings"] == result["warnings"]
+    assert not [w for w in predict(video, checkpoint, tmp_path / "whole")["warnings"] if "truncated" in w]

@@ -1,6 +1,7 @@
 """The GRU probes: features of the right kind and shape, learning on the run skeleton, resume, clear errors."""
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -94,3 +95,14 @@ def test_drive_eval_scores_a_probe_dump_beside_the_oracles(tiny_root, tiny_salie
     results = evaluate_dump(load_dump(tmp_path / "test_scores.npz"), ["corrected"], ["random", "onset_oracle"])
     assert {"model", "random", "onset_oracle"} <= set(results)
     assert "fixation_distance" not in results["model"]["corrected"]  # a probe has no fixations to score
+
+
+def test_a_clip_without_kinematics_in_any_split_is_refused_before_compute(tiny_root, tmp_path):
+    root = shutil.copytree(tiny_root, tmp_path / "data")
+    missing = sorted((root / "testing" / "kinematics").glob("*/*_kinematics.npy"))[-1]
+    missing.unlink()
+    with pytest.raises(PreflightError) as err:
+        train_probe(config(root, "unused", features="kinematics"), tmp_path / "run")
+    assert "testing: 1 of 4 clips have no 'kinematics' file" in str(err.value)
+    assert str(missing) in str(err.value) and "probe.features=kinematics needs" in str(err.value)
+    assert not (tmp_path / "run").exists() or not (tmp_path / "run" / "checkpoints").exists()

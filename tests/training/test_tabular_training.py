@@ -59,3 +59,16 @@ def test_the_algo_group_composes_and_an_unknown_learner_is_refused(tiny_root, tm
     bad.algo.name = "ppo2"
     with pytest.raises(PreflightError, match="algo.name='ppo2' is unknown"):
         train(bad, tmp_path)
+
+
+def test_more_cells_than_the_fit_clips_have_states_is_refused_before_compute(tiny_root, tiny_saliency, tmp_path):
+    from drive.training.preflight import check_train
+
+    cfg = config(tiny_root, tiny_saliency)
+    cfg.algo.tabular.cells, cfg.algo.tabular.fit_clips = 64, 4
+    cfg.train.max_train_clips = 2  # 2 clips of 15 steps (30 frames, every 2nd)
+    with pytest.raises(PreflightError, match=r"algo.tabular.cells=64: the codebook is fitted on the states of 2 "
+                                             r"training clip\(s\) .* which give at most 30 distinct states"):
+        check_train(cfg)
+    cfg.algo.tabular.cells, cfg.train.epochs = 30, 1  # the bound is the states the fit sees: 30 cells fit
+    assert train(cfg, tmp_path / "run")["history"]

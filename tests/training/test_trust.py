@@ -207,16 +207,37 @@ def test_resume_logs_into_the_run_folder(tmp_path):
     from drive.cli.train import CONFIGS
 
     (tmp_path / "old").mkdir()
+    (tmp_path / "old" / "run.json").write_text(json.dumps({"app": "drive-train", "kind": "agent"}))
+    (tmp_path / "probe").mkdir()
+    (tmp_path / "probe" / "run.json").write_text(json.dumps({"app": "drive-probe", "kind": "probe"}))
     (tmp_path / "best.pt").write_bytes(b"")
     with initialize_config_dir(config_dir=CONFIGS, version_base="1.3"):
         cfg = compose("train", overrides=[f"resume={tmp_path / 'old'}"], return_hydra_config=True)
         fresh = compose("train", return_hydra_config=True)
         wrong = [compose("train", overrides=[f"resume={path}"], return_hydra_config=True)
-                 for path in (tmp_path / "best.pt", tmp_path / "typo")]
-    assert cfg.hydra.run.dir == str(tmp_path / "old") and cfg.hydra.output_subdir.startswith(".hydra/resume_")
-    assert fresh.hydra.run.dir.startswith("outputs/train/20") and fresh.hydra.output_subdir == ".hydra"
-    # a file or a mistyped path: Hydra creates nothing there; drive-train then says what is wrong
-    assert all(w.hydra.run.dir.startswith("outputs/train/20") for w in wrong)
+                 for path in (tmp_path / "best.pt", tmp_path / "typo", tmp_path / "probe")]
+    assert cfg.hydra.run.dir == str(tmp_path / "old")
+    assert fresh.hydra.run.dir.startswith("outputs/train/20")
+    # a file, a mistyped path or another app's run: Hydra writes nothing there (a scratch folder takes its
+    # record and log); drive-train then says what is wrong
+    assert all(not w.hydra.run.dir.startswith(str(tmp_path)) and not w.hydra.run.dir.startswith("outputs")
+               for w in wrong)
+
+
+def test_hydra_records_a_run_only_where_it_may_write(tmp_path):
+    """Hydra's .hydra/ record: a resumed run's beside the original; a new run's in an empty folder; none in a
+    folder that holds anything (the app refuses to run there, and the record of the run in it stays as it was)."""
+    from drive.cli._hydra import _hydra_subdir
+
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "run.json").write_text(json.dumps({"app": "drive-train", "kind": "agent"}))
+    (tmp_path / "empty" / ".hydra").mkdir(parents=True)
+    (tmp_path / "empty" / "train.log").write_text("")
+    assert _hydra_subdir(str(tmp_path / "run"), "T", "agent", str(tmp_path / "run")) == ".hydra/resume_T"
+    assert _hydra_subdir(None, "T", "agent", str(tmp_path / "empty")) == ".hydra"
+    assert _hydra_subdir(None, "T", "agent", str(tmp_path / "absent")) == ".hydra"
+    assert _hydra_subdir(None, "T", "agent", str(tmp_path / "run")) is None
+    assert _hydra_subdir(None, "T", "probe", str(tmp_path / "run")) is None
 
 
 # -- stopping on non-finite numbers -----------------------------------------------------------------------

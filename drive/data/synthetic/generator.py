@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...fileio import partial_path
+from ...fileio import atomic_write_text, partial_path
 from ...seeding import derive_rng
 from .. import a3d, ccd
 from ..base import format_events
@@ -30,7 +30,7 @@ from ..dada2000 import write_dada2000_index, write_dada2000_video
 from ..dada_small import synthetic_paths as dada_small_paths
 from ..dada_small import write_dada_small_list, write_dada_small_video
 from ..features import FEATURE_FOLDER, SPLIT_LISTS
-from ..video import atomic_write_text, write_video
+from ..video import write_video
 from .attention import attention
 from .config import SceneConfig, SynthConfig
 from .events import event_frames, kinematics
