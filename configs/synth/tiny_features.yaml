@@ -1,6 +1,8 @@
 # tiny_features: for tests of the feature layouts. CCD (50 frames at 10 fps: videos, Crash-1500.txt, lists,
 # vgg16_features) and UString's processed A3D (100 frames at 20 fps: features, detection pickles, frame labels),
-# 3 + 3 clips each at the tiny frame size; about two seconds to generate:
+# 4 + 2 clips each at the tiny frame size (2 + 2 training clips: the baselines' validation hold-out, one clip of
+# each class, leaves one of each to train on, so docs/baselines.md's CCD and A3D commands run on it); about
+# three seconds to generate:
 #   drive-synth synth=tiny_features out=/tmp/tiny_features
 name: tiny_features
 formats: [ccd, a3d]
@@ -10,9 +12,9 @@ scene:
   observers: 1
 ccd:
   splits:
-    training: {positives: 2, negatives: 1}
+    training: {positives: 2, negatives: 2}
     testing: {positives: 1, negatives: 1}
 a3d:
   splits:
-    training: {positives: 1, negatives: 1}
+    training: {positives: 2, negatives: 2}
     testing: {positives: 1, negatives: 1}

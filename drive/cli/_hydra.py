@@ -142,9 +142,14 @@ def process_group(device: str):
 
     from ..training import distributed
 
-    here = distributed.init_from_env(device)
     try:
-        yield here, Path(distributed.broadcast(str(HydraConfig.get().runtime.output_dir)))
+        here = distributed.init_from_env(device)
+    except ValueError as err:  # DRIVE_DIST_TIMEOUT not a number of seconds
+        print(f"error: {err}", file=sys.stderr)
+        sys.exit(2)
+    try:
+        with distributed.stop_on_timeout():
+            yield here, Path(distributed.broadcast(str(HydraConfig.get().runtime.output_dir)))
     finally:
         distributed.shutdown()
 

@@ -21,7 +21,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from ..env import EnvConfig, make_observer
-from ..fileio import atomic_write_text
+from ..fileio import atomic_write_text, writable_folder_problem
 from ..vision.attention import frames_key
 from . import distributed
 from .preflight import (
@@ -71,6 +71,9 @@ def check_cache_build(cfg: CacheBuildConfig, world_size: int = 1) -> dict:
     problems += saliency_model_problems(cfg.saliency)
     if not cfg.env.cache_dir:
         problems.append("env.cache_dir is not set: where should the entries go?")
+    elif Path(cfg.env.cache_dir).is_dir() or not Path(cfg.env.cache_dir).exists():  # a file: env_problems says so
+        if problem := writable_folder_problem(cfg.env.cache_dir, "env.cache_dir"):
+            problems.append(f"{problem}; drive-cache build writes its entries there")
     if (cfg.shard is None) != (cfg.num_shards is None):
         problems.append("shard and num_shards go together (shard=i num_shards=n, 0 <= i < n)")
     elif cfg.num_shards is not None:

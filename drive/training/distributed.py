@@ -4,18 +4,28 @@ A run is distributed when ``torchrun`` (or ``srun`` with its variables set) star
 :func:`init_from_env` then joins the process group (NCCL on CUDA, gloo on CPU) and every helper here acts over
 it. Without those variables, or with ``WORLD_SIZE=1``, nothing is initialised, :func:`world` is rank 0 of 1 and
 every helper is the identity, so the single-process path runs exactly as it always has.
+
+Every collective operation waits at most ``DRIVE_DIST_TIMEOUT`` seconds (default 1800) for the other processes: a
+process that hung (stopped, deadlocked, its machine gone) then ends the job instead of blocking the others for
+ever. :func:`stop_on_timeout` turns that time-out into one line naming the processes that did not answer.
 """
 
 from __future__ import annotations
 
+import contextlib
+import datetime
 import hashlib
 import os
+import sys
+import time
 from dataclasses import dataclass
 
 import torch
 import torch.distributed as dist
 
 ENV_VARS = ("RANK", "WORLD_SIZE", "LOCAL_RANK", "MASTER_ADDR", "MASTER_PORT")
+TIMEOUT_VAR = "DRIVE_DIST_TIMEOUT"
+DEFAULT_TIMEOUT_S = 1800.0  # torch's own default for gloo; long enough for rank 0 to generate data alone
 
 
 @dataclass(frozen=True)
@@ -76,8 +86,60 @@ def init_from_env(device: str = "auto") -> World:
     target = device_for(device)
     if target.type == "cuda":
         torch.cuda.set_device(target)
-    dist.init_process_group(backend_for(device), rank=here.rank, world_size=here.size)
+    dist.init_process_group(backend_for(device), rank=here.rank, world_size=here.size,
+                            timeout=datetime.timedelta(seconds=timeout_seconds()))
     return world()
+
+
+def timeout_seconds() -> float:
+    """How long a collective operation waits for the other processes: ``DRIVE_DIST_TIMEOUT`` seconds."""
+    text = os.environ.get(TIMEOUT_VAR, "")
+    try:
+        value = float(text) if text else DEFAULT_TIMEOUT_S
+    except ValueError:
+        value = -1.0
+    if not value > 0:
+        raise ValueError(f"{TIMEOUT_VAR}={text!r} must be a number of seconds > 0")
+    return value
+
+
+def _is_timeout(err: BaseException) -> bool:
+    return isinstance(err, RuntimeError) and "timed out" in str(err).lower()
+
+
+def silent_ranks(size: int, rank: int, grace: float) -> list[int] | None:
+    """After a timed-out collective: the ranks that do not say they are alive within ``grace`` seconds, through
+    the launcher's key-value store (the process group itself may be broken by then); None if it cannot tell."""
+    try:
+        store = dist.TCPStore(os.environ["MASTER_ADDR"], int(os.environ["MASTER_PORT"]), is_master=False,
+                              timeout=datetime.timedelta(seconds=max(grace, 1.0)))
+        stamp = os.environ.get("TORCHELASTIC_RUN_ID", "run")
+        store.set(f"drive/alive/{stamp}/{rank}", "1")
+        deadline = time.monotonic() + grace
+        keys = [f"drive/alive/{stamp}/{r}" for r in range(size)]
+        while time.monotonic() < deadline and not store.check(keys):
+            time.sleep(0.1)
+        return [r for r, key in enumerate(keys) if not store.check([key])]
+    except Exception:  # noqa: BLE001  (no store to ask: the message says less, nothing else changes)
+        return None
+
+
+@contextlib.contextmanager
+def stop_on_timeout(grace: float = 10.0):
+    """Around a distributed run: a collective that timed out (another process hung or died) ends this process
+    with exit status 3 and one line naming the processes that did not answer, instead of a traceback."""
+    try:
+        yield
+    except RuntimeError as err:
+        here = world()
+        if not here.distributed or not _is_timeout(err):
+            raise
+        silent = silent_ranks(here.size, here.rank, min(grace, timeout_seconds()))
+        who = (f"rank(s) {', '.join(map(str, silent))} did not answer (hung or dead)" if silent else
+               "the others answered only after the time-out" if silent == [] else "another process hung or died")
+        print(f"error: rank {here.rank} of {here.size}: a collective operation waited {timeout_seconds():g} s "
+              f"({TIMEOUT_VAR}) for the other processes; {who}. Stopping.", file=sys.stderr, flush=True)
+        raise SystemExit(3) from None
 
 
 def shutdown() -> None:

@@ -150,6 +150,8 @@ def env_problems(env: EnvConfig) -> list[str]:
         problems.append(f"env.foveation_levels={env.foveation_levels} must be >= 1")
     if env.cache_memory_mb < 0:
         problems.append(f"env.cache_memory_mb={env.cache_memory_mb} must be >= 0")
+    if env.cache_dir and Path(env.cache_dir).exists() and not Path(env.cache_dir).is_dir():
+        problems.append(f"env.cache_dir={env.cache_dir} is a file; give a folder for the bottom-up cache")
     if env.earliness_horizon is not None and not env.earliness_horizon > 0:
         problems.append(f"env.earliness_horizon={env.earliness_horizon} must be > 0 seconds (null: the paper's)")
     return problems

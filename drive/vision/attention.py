@@ -22,6 +22,7 @@ convention, which its standardisation maps back to the same values up to roundin
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import logging
 import os
@@ -92,7 +93,9 @@ class BottomUpCache:
     :func:`entry_checksums` of the two tensors), written to a temporary file and renamed into place, loaded with
     ``weights_only=True``. An entry that does not load, names another key, lacks its checksums or does not match
     them is reported, counted in ``rejected`` and treated as a miss, so the caller recomputes and rewrites it.
-    ``drive-cache build`` fills such a folder ahead of training, sharded over processes.
+    ``drive-cache build`` fills such a folder ahead of training, sharded over processes. A folder that cannot be
+    written (a shared, prebuilt cache on a read-only mount) still serves its entries: a miss is computed and kept
+    in memory only, with one warning (``read_only``).
     """
 
     def __init__(self, memory_mb: float = 1024.0, directory: str | Path | None = None):
@@ -101,6 +104,7 @@ class BottomUpCache:
         self._items: OrderedDict[str, tuple[torch.Tensor, torch.Tensor]] = OrderedDict()
         self._bytes = 0
         self.hits = self.misses = self.rejected = 0
+        self.read_only = False
 
     @staticmethod
     def _size(value) -> int:
@@ -151,13 +155,22 @@ class BottomUpCache:
     def put(self, key: str, value: tuple[torch.Tensor, torch.Tensor]) -> None:
         value = tuple(v.detach().to("cpu", torch.float32).contiguous() for v in value)
         self._remember(key, value)
-        if self.directory is not None:
+        if self.directory is None or self.read_only:
+            return
+        path = self.path(key)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")
+        try:
             self.directory.mkdir(parents=True, exist_ok=True)
-            path = self.path(key)
-            tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")
             torch.save({"format": CACHE_FORMAT, "key": key, "bottom_up": value[0], "features": value[1],
                         "crc32": entry_checksums(value)}, tmp)
             os.replace(tmp, path)
+        except (OSError, RuntimeError) as err:  # read-only or full: torch.save says RuntimeError for a path
+            with contextlib.suppress(OSError):  # a half-written entry, where there is one
+                tmp.unlink(missing_ok=True)
+            self.read_only = True
+            log.warning("bottom-up cache folder %s cannot be written (%s: %s); serving its entries and keeping "
+                        "new ones in memory only", self.directory, type(err).__name__,
+                        str(err).splitlines()[0] if str(err) else "")
 
     def _remember(self, key: str, value) -> None:
         size = self._size(value)

@@ -107,3 +107,15 @@ def test_cuda_table(tmp_path):
     assert bench.main(["--device", "cuda", "--quick", "--repeats", "1", "--updates", "5", "--out", str(out)]) == 0
     report = json.loads(out.read_text())
     assert report["gpu"] and report["sections"]["vision/drive"]["peak_cuda_mb"] > 0
+
+
+def test_the_feature_check_benchmark_runs_and_finds_nothing_on_clean_files(capsys):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "scripts" / "bench_feature_checks.py"
+    spec = importlib.util.spec_from_file_location("bench_feature_checks", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.main(["--scale", "0.005"]) == 0
+    assert "whole-split check of 9 clips" in capsys.readouterr().out

@@ -108,3 +108,29 @@ def test_faults_are_reported_before_any_compute(features, tmp_path):
     write_feature_split(other, "testing", 2, seed=5, dim=6)
     with pytest.raises(PreflightError, match="the splits' features differ"):
         train_baseline(config(other), tmp_path / "d")
+
+
+def test_the_documented_ccd_and_a3d_commands_run_on_the_generated_layouts(tmp_path):
+    """docs/baselines.md's CCD and A3D rows, on `drive-synth synth=tiny_features` data (the validation clips held
+    out of the training list), end to end for one epoch."""
+    import re
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from drive.data.synthetic import generate_dataset
+    from drive.data.synthetic.pipeline import load_preset
+
+    from .torchrun import ROOT, torchrun_env
+
+    generate_dataset(load_preset("tiny_features"), tmp_path / "tf")
+    doc = (Path(ROOT) / "docs" / "baselines.md").read_text()
+    for layout, fmt in (("ccd", "ccd_features"), ("a3d", "a3d_features")):
+        command, = re.findall(rf"`(drive-train-baseline [^`]*data\.format={fmt}[^`]*)`", doc)
+        args = command.split()[1:]
+        args = [a.replace(f"{layout.upper()}_ROOT", str(tmp_path / "tf" / layout)) for a in args]
+        done = subprocess.run([sys.executable, "-m", "drive.cli.train_baseline", *args, "train.epochs=1",
+                               f"hydra.run.dir={tmp_path / layout}"], env=torchrun_env(), cwd=ROOT,
+                              capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr[-3000:]
+        assert (tmp_path / layout / "results.json").is_file()

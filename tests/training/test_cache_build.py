@@ -72,7 +72,7 @@ def test_two_shards_write_what_one_job_writes_and_damage_is_recomputed(tiny_root
     assert torch.equal(maps, fresh[0]) and torch.equal(features, fresh[1])
 
 
-def test_faults_are_reported_before_any_compute(tiny_root, tiny_saliency, tmp_path):
+def test_faults_are_reported_before_any_compute(tiny_root, tiny_saliency, tmp_path, monkeypatch):
     with pytest.raises(PreflightError) as err:
         check_cache_build(config(tiny_root, None, "", shard=1))
     text = str(err.value)
@@ -84,6 +84,13 @@ def test_faults_are_reported_before_any_compute(tiny_root, tiny_saliency, tmp_pa
         check_cache_build(config(tiny_root, tiny_saliency, tmp_path, shard=0, num_shards=13))
     with pytest.raises(PreflightError, match="the ranks are the shards"):
         check_cache_build(config(tiny_root, tiny_saliency, tmp_path, shard=0, num_shards=2), world_size=2)
+    (tmp_path / "a_file").write_text("x")
+    with pytest.raises(PreflightError, match="env.cache_dir=.*a_file is a file"):
+        check_cache_build(config(tiny_root, tiny_saliency, tmp_path / "a_file"))
+    monkeypatch.setattr("drive.fileio.os.access", lambda path, mode: False)  # a read-only mount, as it reports it
+    with pytest.raises(PreflightError, match="env.cache_dir .* cannot be written: .* is read-only; drive-cache "
+                                             "build writes its entries there"):
+        check_cache_build(config(tiny_root, tiny_saliency, tmp_path / "ro"))
 
 
 def test_the_command_line_builds_a_shard(tiny_root, tiny_saliency, tmp_path):

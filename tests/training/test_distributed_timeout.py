@@ -1,0 +1,23 @@
+"""A hung process ends a torchrun job after DRIVE_DIST_TIMEOUT seconds with a line naming it, instead of the
+other processes waiting for ever."""
+
+import subprocess
+import time
+
+from .torchrun import ROOT, torchrun_command, torchrun_env
+
+
+def test_a_hung_rank_ends_the_job_naming_it():
+    started = time.monotonic()
+    done = subprocess.run(torchrun_command("tests.training.stall", []), env={**torchrun_env(),
+                          "DRIVE_DIST_TIMEOUT": "2"}, cwd=ROOT, capture_output=True, text=True, timeout=100)
+    assert done.returncode != 0 and time.monotonic() - started < 90
+    assert ("error: rank 0 of 2: a collective operation waited 2 s (DRIVE_DIST_TIMEOUT) for the other processes; "
+            "rank(s) 1 did not answer (hung or dead). Stopping.") in done.stderr, done.stderr[-3000:]
+    assert "Traceback" not in done.stderr.split("error: rank 0")[0][-2000:]
+
+
+def test_a_bad_timeout_is_named():
+    done = subprocess.run(torchrun_command("tests.training.stall", []), env={**torchrun_env(),
+                          "DRIVE_DIST_TIMEOUT": "soon"}, cwd=ROOT, capture_output=True, text=True, timeout=100)
+    assert done.returncode != 0 and "DRIVE_DIST_TIMEOUT='soon' must be a number of seconds > 0" in done.stderr
