@@ -112,25 +112,19 @@ def test_faults_are_reported_before_any_compute(features, tmp_path):
 
 def test_the_documented_ccd_and_a3d_commands_run_on_the_generated_layouts(tmp_path):
     """docs/baselines.md's CCD and A3D rows, on `drive-synth synth=tiny_features` data (the validation clips held
-    out of the training list), end to end for one epoch."""
+    out of the training list), composed as the command line gives them and run for one epoch."""
     import re
-    import subprocess
-    import sys
     from pathlib import Path
 
     from drive.data.synthetic import generate_dataset
     from drive.data.synthetic.pipeline import load_preset
 
-    from .torchrun import ROOT, torchrun_env
-
     generate_dataset(load_preset("tiny_features"), tmp_path / "tf")
-    doc = (Path(ROOT) / "docs" / "baselines.md").read_text()
+    doc = (Path(CONFIGS).parent / "docs" / "baselines.md").read_text()
     for layout, fmt in (("ccd", "ccd_features"), ("a3d", "a3d_features")):
         command, = re.findall(rf"`(drive-train-baseline [^`]*data\.format={fmt}[^`]*)`", doc)
-        args = command.split()[1:]
-        args = [a.replace(f"{layout.upper()}_ROOT", str(tmp_path / "tf" / layout)) for a in args]
-        done = subprocess.run([sys.executable, "-m", "drive.cli.train_baseline", *args, "train.epochs=1",
-                               f"hydra.run.dir={tmp_path / layout}"], env=torchrun_env(), cwd=ROOT,
-                              capture_output=True, text=True, timeout=300)
-        assert done.returncode == 0, done.stderr[-3000:]
-        assert (tmp_path / layout / "results.json").is_file()
+        args = [a.replace(f"{layout.upper()}_ROOT", str(tmp_path / "tf" / layout)) for a in command.split()[1:]]
+        with initialize_config_dir(config_dir=CONFIGS, version_base="1.3"):
+            cfg = to_schema(BaselineRunConfig, compose("baseline", overrides=[*args, "train.epochs=1"]))
+        summary = train_baseline(cfg, tmp_path / layout)
+        assert (tmp_path / layout / "results.json").is_file() and summary["test"]["n_videos"] == 2

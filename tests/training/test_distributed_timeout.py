@@ -17,7 +17,16 @@ def test_a_hung_rank_ends_the_job_naming_it():
     assert "Traceback" not in done.stderr.split("error: rank 0")[0][-2000:]
 
 
-def test_a_bad_timeout_is_named():
-    done = subprocess.run(torchrun_command("tests.training.stall", []), env={**torchrun_env(),
-                          "DRIVE_DIST_TIMEOUT": "soon"}, cwd=ROOT, capture_output=True, text=True, timeout=100)
-    assert done.returncode != 0 and "DRIVE_DIST_TIMEOUT='soon' must be a number of seconds > 0" in done.stderr
+def test_the_timeout_is_read_from_the_environment(monkeypatch):
+    import pytest
+
+    from drive.training.distributed import DEFAULT_TIMEOUT_S, timeout_seconds
+
+    monkeypatch.delenv("DRIVE_DIST_TIMEOUT", raising=False)
+    assert timeout_seconds() == DEFAULT_TIMEOUT_S == 1800
+    monkeypatch.setenv("DRIVE_DIST_TIMEOUT", "2.5")
+    assert timeout_seconds() == 2.5
+    for bad in ("soon", "0", "-3"):
+        monkeypatch.setenv("DRIVE_DIST_TIMEOUT", bad)
+        with pytest.raises(ValueError, match=f"DRIVE_DIST_TIMEOUT='{bad}' must be a number of seconds > 0"):
+            timeout_seconds()
