@@ -76,7 +76,7 @@ def config_problems(cfg: BaselineConfig) -> list[str]:
     for key, models in READ_BY.items():
         if cfg.name in NAMES and cfg.name not in models and getattr(cfg, key) != defaults[key]:
             problems.append(f"baseline.{key}={getattr(cfg, key)!r} has no effect on baseline={cfg.name}: only "
-                            f"{', '.join(models)} read it")
+                            f"{', '.join(models)} {'reads' if len(models) == 1 else 'read'} it")
     for key in ("embed_dim", "hidden_dim", "att_dim", "latent_dim", "bayes_samples", "temporal_window"):
         if getattr(cfg, key) < 1:
             problems.append(f"baseline.{key}={getattr(cfg, key)} must be at least 1")

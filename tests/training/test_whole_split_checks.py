@@ -126,5 +126,6 @@ def test_a_hold_out_that_leaves_no_training_clip_is_refused(tmp_path):
 def test_a_knob_the_model_does_not_read_is_refused(clean, tmp_path):
     cfg = config(clean)
     cfg.baseline.temporal_window = 3
-    with pytest.raises(PreflightError, match=r"baseline.temporal_window=3 has no effect on baseline=dsa: only dsta"):
+    with pytest.raises(PreflightError, match="baseline.temporal_window=3 has no effect on baseline=dsa: only dsta "
+                                             "reads it"):
         train_baseline(cfg, tmp_path / "run")
