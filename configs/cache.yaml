@@ -3,7 +3,7 @@
 #   drive-cache build -m shard=0,1,2,3 num_shards=4 hydra/launcher=local_parallel saliency.checkpoint=CKPT env.cache_dir=DIR
 #   torchrun --nproc-per-node 4 -m drive.cli.cache build saliency.checkpoint=CKPT env.cache_dir=DIR   # 4 processes
 defaults:
-  - cache_schema   # the structured schema (drive.training.cache.CacheBuildConfig)
+  - cache_schema   # the structured schema (drive.precompute.cache.CacheBuildConfig)
   - data: synthetic_small
   - saliency: light
   - env: default

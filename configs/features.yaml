@@ -4,7 +4,7 @@
 #   drive-features saliency.checkpoint=outputs/saliency/RUN/checkpoints/best.pt out=data/features/mine
 #   drive-features --config-name features_bench              # the learning benchmark's features
 defaults:
-  - features_schema    # the structured schema (drive.training.features.FeaturesConfig)
+  - features_schema    # the structured schema (drive.precompute.features.FeaturesConfig)
   - data: synthetic_small
   - saliency: light
   - _self_

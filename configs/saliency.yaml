@@ -4,7 +4,7 @@
 #   drive-train-saliency resume=outputs/saliency/<time>                # continue an interrupted run
 #   torchrun --nproc-per-node 4 -m drive.cli.train_saliency epochs=6    # 4 processes (DDP), one clip each per step
 defaults:
-  - saliency_schema   # the structured schema (drive.training.saliency.SaliencyTrainConfig)
+  - saliency_schema   # the structured schema (drive.pretraining.saliency.SaliencyTrainConfig)
   - data: synthetic_small
   - saliency: light
   - _self_

@@ -6,7 +6,7 @@
 #   drive-train -m seed=0,1,2 agent=sac_rae,sl          # a sweep; then scripts/aggregate_runs.py multirun/...
 #   drive-train algo=q_learning                          # a tabular learner on the same episodes and metrics
 defaults:
-  - train_schema       # the structured schema (drive.training.rl.TrainConfig): every knob exists, typos are errors
+  - train_schema       # the structured schema (drive.training.env_learner.TrainConfig): every knob exists, typos are errors
   - algo: sac_drive     # sac_drive (DRIVE's agent: the `agent` group) | q_learning | sarsa | ppo | td3 | sac_sb3 | dqn
   - data: synthetic_small
   - saliency: light

@@ -20,9 +20,9 @@ import numpy as np
 import torch
 import yaml
 
+from drive.data import DataConfig, open_split
 from drive.env.config import EnvConfig
 from drive.env.rewards import earliness_weight
-from drive.training.saliency import DataConfig, open_split
 
 
 def shares(dataset, horizon: float | None, limit: int | None = None) -> dict[str, np.ndarray]:

@@ -18,9 +18,9 @@ import numpy as np
 
 matplotlib.use("Agg")  # files only, no window
 
-from drive.training.attention_record import record_attention
-from drive.training.predict import load_run
-from drive.training.saliency import DataConfig, open_split
+from drive.data import DataConfig, open_split
+from drive.inference.attention_record import record_attention
+from drive.inference.predict import load_run
 from drive.visualization import attention_grid, fixation_trajectory, intervention_plot, score_curve, write_overlay_video
 
 

@@ -25,7 +25,8 @@ from ..agent import AgentConfig, ReplayBuffer, SACAgent, build_agent
 from ..data.synthetic import SceneConfig, generate_clip
 from ..env import BatchDashCamEnv, EnvConfig
 from ..seeding import derive_rng, seed_everything
-from ..training.rl import LoopConfig, TrainConfig, sac_steps
+from ..training.env_learner import LoopConfig, TrainConfig
+from ..training.rl import sac_steps
 from ..training.rollout import start
 from ..vision.attention import AttentionObserver, BandCache, BottomUpCache
 from ..vision.foveation import Foveator, foveate_per_sample

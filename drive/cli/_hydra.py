@@ -20,7 +20,7 @@ def _given(resume) -> bool:
 
 def _resumable(resume, kind: str) -> bool:
     """Whether ``resume`` is a run folder of this app (``kind``): only then does Hydra log and record into it."""
-    from ..training.run_folder import folder_kind
+    from ..runs.run_folder import folder_kind
 
     return _given(resume) and Path(str(resume)).is_dir() and folder_kind(resume) == kind
 
@@ -40,7 +40,7 @@ def _hydra_subdir(resume, stamp: str, kind: str, output_dir: str) -> str | None:
     run; a resumed run keeps the original record (sweep aggregation groups runs by it) and adds its own beside
     it. A new run whose folder is not empty gets no record: the app refuses to run there, and Hydra must not
     replace the record of the run already in it. (Cached: the verdict is the one taken before the run started.)"""
-    from ..training.run_folder import occupants
+    from ..runs.run_folder import occupants
 
     if _given(resume):
         return f".hydra/resume_{stamp}" if _resumable(resume, kind) else ".hydra"
@@ -110,7 +110,7 @@ def user_errors():
     from ..data.errors import DatasetError
     from ..data.synthetic.generator import OutputRefused
     from ..fileio import CheckpointError
-    from ..training.preflight import PreflightError
+    from ..runs.preflight import PreflightError
 
     try:
         yield
@@ -140,7 +140,7 @@ def process_group(device: str):
     yields the world and the run folder: rank 0's Hydra run folder, on every process."""
     from hydra.core.hydra_config import HydraConfig
 
-    from ..training import distributed
+    from ..runs import distributed
 
     try:
         here = distributed.init_from_env(device)
@@ -160,7 +160,7 @@ def start_run_folder(cfg, config, kind: str, run_dir: Path, resume) -> tuple[Pat
     or the new run's folder, claimed (refused unless it is empty)."""
     from hydra.core.hydra_config import HydraConfig
 
-    from ..training.run_folder import claim_run_folder
+    from ..runs.run_folder import claim_run_folder
 
     if config.resume:  # continue an interrupted run in its own folder, with its own saved config
         run_dir = Path(config.resume)

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from ..benchmarks.isolation import run_isolated
 from ..fileio import atomic_write_text
-from ..training.checkpoints import cpu_name
+from ..runs.checkpoints import cpu_name
 
 SECTIONS = "drive.benchmarks.sections"
 SETTING_NAMES = ("synthetic", "drive")

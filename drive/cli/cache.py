@@ -8,7 +8,7 @@ import sys
 import hydra
 from omegaconf import DictConfig
 
-from ..training.cache import CacheBuildConfig, build_cache, write_summary
+from ..precompute.cache import CacheBuildConfig, build_cache, write_summary
 from ._hydra import CONFIGS, process_group, register_schema, to_schema, user_errors
 
 register_schema("cache_schema", CacheBuildConfig)

@@ -12,13 +12,13 @@ import sys
 import time
 from pathlib import Path
 
-from ..data import open_dataset
+from ..data import DataConfig, open_dataset
 from ..data.summary import format_summary, summarize
 from ..data.synthetic.generator import OutputRefused
 from ..data.synthetic.pipeline import load_preset, synthesize
 from ..seeding import seed_everything
-from ..training.rl import TrainConfig, train
-from ..training.saliency import DataConfig
+from ..training.env_learner import TrainConfig
+from ..training.registry import train
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -33,7 +33,7 @@ def main(argv: list[str] | None = None) -> int:
     asked = [] if args.baselines is None else [name for name in args.baselines if name in NEEDS]
     args.baselines = list(BASELINES) if args.baselines is None else args.baselines
     if args.checkpoint:
-        from ..training.predict import score_split
+        from ..inference.predict import score_split
 
         if asked and (problem := _oracle_preflight(args.checkpoint, args.split, asked)):
             print(f"error: {problem}", file=sys.stderr)
@@ -77,9 +77,9 @@ def main(argv: list[str] | None = None) -> int:
 def _oracle_preflight(checkpoint: str, split: str, names: list[str]) -> str | None:
     """Why the privileged baselines ``names`` cannot score ``split`` of the checkpoint's data, found before any
     clip is played (or None)."""
-    from ..training.checkpoints import load_checkpoint
-    from ..training.preflight import oracle_problems
-    from ..training.saliency import DataConfig
+    from ..data import DataConfig
+    from ..runs.checkpoints import load_checkpoint
+    from ..runs.preflight import oracle_problems
 
     data = DataConfig(**load_checkpoint(checkpoint, kind="agent")["config"]["data"])
     return "; ".join(oracle_problems(data, split, names)) or None

@@ -8,7 +8,7 @@ import logging
 import hydra
 from omegaconf import DictConfig
 
-from ..training.features import FeaturesConfig, write_features
+from ..precompute.features import FeaturesConfig, write_features
 from ._hydra import CONFIGS, register_schema, to_schema, user_errors
 
 register_schema("features_schema", FeaturesConfig)

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from ..fileio import output_problems, remove_stale
-from ..training.predict import predict
+from ..inference.predict import predict
 
 OUTPUTS = ("predictions.csv", "predictions.json", "overlay.mp4")
 

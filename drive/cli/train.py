@@ -6,7 +6,8 @@ from __future__ import annotations
 import hydra
 from omegaconf import DictConfig
 
-from ..training.rl import TrainConfig, resume_config, train
+from ..training.env_learner import TrainConfig, resume_config
+from ..training.registry import train
 from ._hydra import CONFIGS, register_schema, run_learner, to_schema
 
 register_schema("train_schema", TrainConfig)

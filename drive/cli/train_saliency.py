@@ -11,8 +11,8 @@ import hydra
 from omegaconf import DictConfig
 from torch.utils.tensorboard import SummaryWriter
 
-from ..training.saliency import SaliencyTrainConfig, train_saliency
-from ..training.workspace import saved_config
+from ..pretraining.saliency import SaliencyTrainConfig, train_saliency
+from ..runs.workspace import saved_config
 from ._hydra import CONFIGS, process_group, register_schema, start_run_folder, to_schema, user_errors
 
 register_schema("saliency_schema", SaliencyTrainConfig)

@@ -25,46 +25,23 @@ from pathlib import Path
 
 import numpy as np
 
-from ..fileio import ARRAY_FILE_ERRORS, atomic_write_text, partial_path
+from ..fileio import atomic_write_text, partial_path
+from .dumps import DumpError, load_dump
 from .protocols import evaluate
 
-
-class DumpError(ValueError):
-    """A score dump is missing, unreadable or not a score dump; the message names the file."""
+__all__ = ["BASELINES", "NEEDS", "DumpError", "baseline_scores", "evaluate_dump", "load_dump", "markdown", "plots",
+           "write_report"]
 
 BASELINES = ("random", "all_positive", "all_negative", "oracle", "onset_oracle", "cue_oracle", "manoeuvre_oracle")
 ORACLE_TIME_SCALE = 1.0  # seconds
 #: What each privileged baseline reads from a dump; one whose keys a dump lacks does not apply to it.
 NEEDS = {"oracle": ("risk",), "onset_oracle": ("onsets",), "cue_oracle": ("cues",),
          "manoeuvre_oracle": ("onsets", "near_miss_onsets")}
-EVENT_KEYS = ("onsets", "cues", "near_miss_onsets")
 
 
 def applies(name: str, dump: dict) -> bool:
     """Whether baseline ``name`` can score ``dump`` (the privileged ones need their ground truth in it)."""
     return all(key in dump for key in NEEDS.get(name, ()))
-
-
-def load_dump(path: str | Path) -> dict:
-    """A score dump as per-clip lists (scores, fixations) and per-clip arrays; raises on a malformed file."""
-    path = Path(path)
-    if not path.is_file():
-        raise DumpError(f"{path}: no such score dump")
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            missing = {"scores", "lengths", "labels", "toas", "fps"} - set(data.files)
-            raw = {k: data[k] for k in data.files} if not missing else None
-    except ARRAY_FILE_ERRORS as err:  # empty, truncated, a member failing its CRC
-        raise DumpError(f"{path}: not a readable score dump ({type(err).__name__}: {err})") from None
-    if missing:
-        raise DumpError(f"{path}: not a score dump (missing {sorted(missing)})")
-    lengths = raw["lengths"].astype(int)
-    clip = {key: [raw[key][i, :n] for i, n in enumerate(lengths)]
-            for key in ("scores", "fixations", "gt_fixations", "gt_fixation_mask", "risk") if key in raw}
-    events = {key: raw[key].astype(int) for key in EVENT_KEYS if key in raw}
-    dump = {"labels": raw["labels"], "toas": raw["toas"], "fps": raw["fps"], "lengths": lengths,
-            "video_ids": raw.get("video_ids", np.arange(len(lengths)).astype(str)), **clip, **events}
-    return dump
 
 
 def _step_scores(lengths, starts) -> list[np.ndarray]:

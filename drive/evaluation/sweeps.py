@@ -47,15 +47,8 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from .protocols import (
-    _DRIVE_THRESHOLDS,
-    _R80,
-    _drive_pr_from_counts,
-    _first_alarm,
-    _prepare,
-    _reference_curve,
-    fpr_suffix,
-)
+from .protocols.common import _R80, _first_alarm, _prepare, _reference_curve, fpr_suffix
+from .protocols.drive2021 import _DRIVE_THRESHOLDS, _drive_pr_from_counts
 
 VIDEOS = ("shared", "per_seed")
 _CHUNK = 2_000_000  # resampled operating points (resamples x thresholds) held in memory at once

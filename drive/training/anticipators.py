@@ -1,5 +1,5 @@
 """``drive-train-baseline``: the field's feature anticipators (DSA-RNN, AdaLEA, UString, DSTA) trained by one
-supervised loop on the shared run skeleton (:class:`~drive.training.workspace.Workspace`): the same run folder,
+supervised loop on the shared run skeleton (:class:`~drive.runs.workspace.Workspace`): the same run folder,
 preflight, resume, selection on validation, one test, ``results.json`` and ``test_scores.npz`` as ``drive-train``,
 so their numbers sit in one table with DRIVE's.
 
@@ -24,12 +24,12 @@ from ..baselines import BaselineConfig, accident_scores, build_baseline, collate
 from ..data import open_dataset
 from ..data.errors import DatasetError
 from ..data.validate import feature_clip_problems
+from ..evaluation.dumps import EVENT_KEYS, event_step
 from ..evaluation.protocols import PROTOCOLS, evaluate
-from .episodes import EVENT_KEYS, event_step
-from .preflight import PreflightError, _at_least, _choice, device_problems, metric_names
-from .rl import check_finite
-from .saliency import resolve_device
-from .workspace import ScheduleConfig, Workspace, limit_clips, saved_config
+from ..runs.distributed import resolve_device
+from ..runs.preflight import PreflightError, _at_least, _choice, device_problems, metric_names
+from ..runs.workspace import ScheduleConfig, Workspace, limit_clips, saved_config
+from .env_learner import check_finite
 
 log = logging.getLogger("drive.training.anticipators")
 

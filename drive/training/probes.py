@@ -15,7 +15,7 @@ Labels: ``earliness`` trains with the agent's own exponentially weighted anticip
 positive counts, weighted by its closeness to the accident); ``onset`` marks a positive's steps from its hazard
 onset on (``Clip.meta["onset"]``, synthetic data) as positive and every other step as negative.
 
-The probe runs on the shared run skeleton (:class:`~drive.training.workspace.Workspace`): the same run folder,
+The probe runs on the shared run skeleton (:class:`~drive.runs.workspace.Workspace`): the same run folder,
 preflight, resume, selection on validation, one test, ``results.json`` and a score dump as ``drive-train``.
 """
 
@@ -31,14 +31,16 @@ from torch import nn
 from tqdm import tqdm
 
 from ..agent.losses import anticipation_loss
+from ..data import DataConfig, ensure_data, open_split
 from ..env import EnvConfig, make_observer
+from ..evaluation.dumps import EVENT_KEYS, event_step
 from ..evaluation.protocols import evaluate
+from ..pretraining.saliency import SaliencyModelConfig, build_model
+from ..runs.distributed import resolve_device
+from ..runs.preflight import PreflightError, data_problems, device_problems, env_problems, saliency_model_problems
+from ..runs.workspace import ScheduleConfig, Workspace, limit_clips, saved_config
 from ..vision.attention import to_tensor
-from .episodes import EVENT_KEYS, event_step
-from .preflight import PreflightError, data_problems, device_problems, env_problems, saliency_model_problems
-from .rl import check_finite
-from .saliency import DataConfig, SaliencyModelConfig, build_model, ensure_data, open_split, resolve_device
-from .workspace import ScheduleConfig, Workspace, limit_clips, saved_config
+from .env_learner import check_finite
 
 log = logging.getLogger("drive.training.probes")
 
@@ -305,7 +307,8 @@ def _pad(features: list[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 def train_probe(cfg: ProbeConfig, run_dir: str | Path, writer=None) -> dict:
-    """Train a probe, select it on validation, test it once; return the summary (see ``drive.training.rl.train``)."""
+    """Train a probe, select it on validation, test it once; return the summary (as
+    ``drive.training.registry.train`` does)."""
     return ProbeWorkspace(cfg, run_dir, writer).run()
 
 

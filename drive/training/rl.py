@@ -2,7 +2,7 @@
 checkpoint chosen on validation (never test) -> one test evaluation -> a results summary (JSON and markdown).
 
 :class:`RLWorkspace` supplies what RL training does to the run skeleton every learner shares
-(:class:`drive.training.workspace.Workspace`): how it builds the env and the agent, collects and updates for an
+(:class:`drive.runs.workspace.Workspace`): how it builds the env and the agent, collects and updates for an
 epoch, scores a split and what its checkpoints hold.
 
 TensorBoard keys: ``loss/*`` and ``train/alpha`` from the agent's updates, ``train/reward`` (mean per step of
@@ -12,7 +12,7 @@ Under torchrun (``algo=sac_drive``, SAC variants) each of the W processes steps 
 W-th training clip with ``train.env_batch / W`` slots and keeps its own replay buffer, from which it samples
 ``agent.batch_size / W`` transitions per update: ``env_batch`` and ``batch_size`` stay the run's totals. Before
 every optimizer step (critic, policy, temperature, autoencoder) the gradients are averaged over the processes
-(:func:`drive.training.distributed.average_gradients`, an optimizer step pre-hook), so the agents stay identical;
+(:func:`drive.runs.distributed.average_gradients`, an optimizer step pre-hook), so the agents stay identical;
 ``train.check_replicas`` verifies it after every update. Validation and test are played in shards and scored on
 rank 0 over every clip in order; rank 0 alone logs and writes.
 """
@@ -22,120 +22,24 @@ from __future__ import annotations
 import json
 import logging
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from functools import partial
-from pathlib import Path
 
 import numpy as np
 import torch
 from tqdm import tqdm
 
-from ..agent import AgentConfig, ReplayBuffer, build_agent
-from ..env import BatchDashCamEnv, EnvConfig, make_observer
-from ..evaluation.protocols import evaluate
-from . import distributed
-from .algo import ALGOS, SB3_CLASSES, AlgoConfig
-from .checkpoints import keep_last, save_checkpoint
-from .episodes import play_dataset
-from .preflight import check_train
-from .rollout import NonFiniteError, collect_step, start
-from .saliency import (
-    DataConfig,
-    SaliencyModelConfig,
-    SaliencyTrainConfig,
-    ensure_data,
-    open_split,
-    resolve_device,
-    train_saliency,
-)
-from .saliency import build_model as build_saliency
-from .workspace import ScheduleConfig, Workspace, latest_epoch_checkpoint, limit_clips, saved_config
+from ..agent import ReplayBuffer, build_agent
+from ..data import open_split
+from ..runs import distributed
+from ..runs.checkpoints import keep_last, save_checkpoint
+from ..runs.workspace import NonFiniteError
+from .env_learner import EnvWorkspace, TrainConfig, check_finite, score_policy
+from .rollout import collect_step, start
 
 log = logging.getLogger("drive.training")
 
 
-
-
-@dataclass
-class LoopConfig(ScheduleConfig):
-    """The RL training schedule. An epoch plays about every training clip once (in batches of ``env_batch``)."""
-
-    env_batch: int = 4
-    """Clips stepped together by the batched environment."""
-    start_steps: int = 256
-    """Transitions collected with uniformly random actions before the first update (at most half of the first
-    epoch's, so that learning starts in it)."""
-    eval_batch: int = 8
-    checkpoint_every_updates: int = 0
-    """Also write ``agent_update_NNNNNNNN.pt`` (agent, optimizers, RNG states, counters, config) every N updates;
-    0: only at epoch ends. Runs resume from the epoch checkpoints."""
-    checkpoint_buffer: bool = True
-    """Keep the replay buffer in the epoch checkpoints, so that a resumed run continues exactly."""
-    check_replicas: bool = False
-    """Under torchrun: after every update, check that every process holds a bit-identical agent (an all-gather
-    of a checksum of every parameter, target and log alpha; slow, for tests and debugging)."""
-
-
-@dataclass
-class SaliencyStage:
-    """Pretraining of the saliency network when ``saliency.checkpoint`` is not given."""
-
-    epochs: int = 2
-    max_clips: int | None = None
-    loss: str = "kld_cc"
-
-
-@dataclass
-class LoggerConfig:
-    """Where scalars go (the ``logger`` config group)."""
-
-    tensorboard: bool = True
-    """Write TensorBoard event files into ``<run>/tb``."""
-
-
-@dataclass
-class TrainConfig:
-    """``drive-train`` (``configs/train.yaml``)."""
-
-    algo: AlgoConfig = field(default_factory=AlgoConfig)
-
-    data: DataConfig = field(default_factory=DataConfig)
-    saliency: SaliencyModelConfig = field(default_factory=SaliencyModelConfig)
-    pretrain: SaliencyStage = field(default_factory=SaliencyStage)
-    env: EnvConfig = field(default_factory=EnvConfig)
-    agent: AgentConfig = field(default_factory=AgentConfig)
-    train: LoopConfig = field(default_factory=LoopConfig)
-    logger: LoggerConfig = field(default_factory=LoggerConfig)
-    seed: int = 0
-    device: str = "auto"
-    deterministic: bool = True
-    """Deterministic torch kernels: the same seed on CPU gives the same run."""
-    resume: str | None = None
-    """A run folder to continue from its newest epoch checkpoint (its saved config is used)."""
-
-
-def saliency_model(cfg: TrainConfig, run_dir: Path, device):
-    """The configured saliency checkpoint, or a network pretrained now on the training data's maps."""
-    if cfg.saliency.checkpoint:
-        return build_saliency(cfg.saliency).to(device)
-    stage = SaliencyTrainConfig(data=cfg.data, saliency=cfg.saliency, seed=cfg.seed, device=str(device),
-                                epochs=cfg.pretrain.epochs, loss=cfg.pretrain.loss,
-                                max_train_clips=cfg.pretrain.max_clips, max_val_clips=cfg.pretrain.max_clips)
-    stage.data = DataConfig(**{**asdict(cfg.data), "test_split": None})
-    summary = train_saliency(stage, run_dir / "saliency", resume=bool(cfg.resume), preflight=False)
-    log.info("saliency network pretrained: val CC %.3f", summary["best"]["val"]["cc"])
-    return build_saliency(SaliencyModelConfig(checkpoint=summary["best_checkpoint"])).to(device)
-
-
-def latest_checkpoint(run_dir: str | Path, map_location="cpu") -> tuple[Path, dict] | None:
-    """The newest intact agent epoch checkpoint of a run and its payload (None when there is none yet)."""
-    return latest_epoch_checkpoint(run_dir, "agent", map_location)
-
-
-def resume_config(run_dir: str | Path, overrides: dict | None = None) -> TrainConfig:
-    """The resolved config a ``drive-train`` run was started with, set to resume it, with ``overrides`` (keys
-    from :data:`~drive.training.workspace.RESUMABLE` only) applied; see :func:`saved_config`."""
-    return saved_config(TrainConfig, "agent", run_dir, overrides, app="drive-train")
 
 
 def score(agent, dataset, observer, cfg: TrainConfig) -> tuple[dict, dict]:
@@ -149,105 +53,27 @@ def score(agent, dataset, observer, cfg: TrainConfig) -> tuple[dict, dict]:
     return score_policy(policy, agent.initial_hidden, dataset, observer, cfg)
 
 
-def score_policy(policy, initial_hidden, dataset, observer, cfg) -> tuple[dict, dict]:
-    """Play ``policy`` (see :data:`drive.training.episodes.Policy`) over ``dataset`` and score it under the
-    configured protocol: every learner's validation and test go through here, so their metrics compare."""
-    played = _play_shards(policy, initial_hidden, dataset, observer, cfg)
-    if played is None:  # another process than rank 0 under torchrun: rank 0 scored every clip
-        return distributed.broadcast(None), None
-    metrics = evaluate(played["scores"], played["labels"], played["toas"], played["fps"], protocol=cfg.train.protocol,
-                       fixations=played["fixations"], gt_fixations=played["gt_fixations"],
-                       gt_fixation_mask=played["gt_fixation_mask"])
-    metrics["mean_reward"] = float(np.mean(np.concatenate(played["rewards"])))
-    return distributed.broadcast(metrics), played
-
-
-def _play_shards(policy, initial_hidden, dataset, observer, cfg) -> dict | None:
-    """:func:`play_dataset` over ``dataset``; under torchrun each process plays every W-th batch of
-    ``train.eval_batch`` clips (the batches one process would play) and rank 0 gets them all, in order (None
-    elsewhere)."""
-    batch, here = cfg.train.eval_batch, distributed.world()
-    if not here.distributed:
-        return play_dataset(policy, initial_hidden, dataset, observer, cfg.env, batch)
-    starts = list(range(0, len(dataset), batch))[here.rank::here.size]
-    mine = [(first, play_dataset(policy, initial_hidden, torch.utils.data.Subset(
-        dataset, list(range(first, min(first + batch, len(dataset))))), observer, cfg.env, batch)) for first in starts]
-    gathered = distributed.gather_to_main(mine)
-    if not here.main:
-        return None
-    parts = [played for _, played in sorted((p for part in gathered for p in part), key=lambda p: p[0])]
-    return {key: np.concatenate([p[key] for p in parts]) if isinstance(parts[0][key], np.ndarray)
-            else [v for p in parts for v in p[key]] for key in parts[0]}
-
-
 def _reinforce_policy(agent, obs, hidden):
     action, _, new_hidden = agent.act(obs, hidden, deterministic=True)
     return action, new_hidden
 
 
-def clip_lengths(dataset) -> list[int]:
-    """Steps per clip of a dataset (or a Subset of one), from its records when it has them (no decoding)."""
-    base, indices = dataset, range(len(dataset))
-    if isinstance(dataset, torch.utils.data.Subset):
-        base, indices = dataset.dataset, dataset.indices
-    records = getattr(base, "records", None)
-    interval = getattr(base, "frame_interval", 1)
-    if records is not None and all(hasattr(records[i], "sampled_indices") for i in indices):
-        return [len(records[i].sampled_indices(interval)) for i in indices]
-    return [dataset[i].num_frames for i in range(len(dataset))]
-
-
-class EnvWorkspace(Workspace):
-    """A learner that trains in the DashCam environment: the preflight, the splits, the saliency network (the
-    given checkpoint, or pretrained first), the observer and the batched env over the training clips, and what
-    every checkpoint records about them. Subclasses build their learner in :meth:`setup` after
-    :meth:`setup_env`, and score through :func:`score_policy`."""
-
-    kind = "agent"
-
-    def preflight(self) -> None:
-        # Seconds; generates the synthetic data first if it is missing (rank 0, before the others check it).
-        here = self.world
-        if not here.main:
-            distributed.barrier()
-        check_train(self.cfg, prepare=ensure_data if here.main else None, world_size=here.size)
-        if here.main:
-            distributed.barrier()
-        self.device = resolve_device(self.cfg.device)
-
-    def setup_env(self, resumed: dict | None, autoreset: bool = True) -> None:
-        cfg, device, run_dir = self.cfg, self.device, self.run_dir
-        self.splits = {
-            # the environment reads frames and fixations, never the attention maps: they are not decoded
-            "train": limit_clips(open_split(cfg.data, cfg.data.train_split, train=True, maps=False),
-                                 cfg.train.max_train_clips),
-            "val": limit_clips(open_split(cfg.data, cfg.data.val_split, maps=False), cfg.train.max_val_clips),
-            "test": limit_clips(open_split(cfg.data, cfg.data.test_split, maps=False), cfg.train.max_test_clips),
-        }
-        if resumed is not None:  # the saliency network of the interrupted run, not a new pretraining
-            cfg.saliency.checkpoint = resumed["saliency_checkpoint"]
-        self.observer = make_observer(saliency_model(cfg, run_dir, device), cfg.env, device)
-        # Under torchrun each process steps every W-th training clip, env_batch / W at a time; an epoch is the
-        # same number of steps as in one process.
-        here, train = self.world, self.splits["train"]
-        mine = train if not here.distributed else torch.utils.data.Subset(train, list(range(len(train)))[
-            here.rank::here.size])
-        self.env = BatchDashCamEnv(mine, self.observer, cfg.env, batch_size=cfg.train.env_batch // here.size,
-                                   autoreset=autoreset)
-        self.steps_per_epoch = math.ceil(sum(clip_lengths(train)) / cfg.train.env_batch)
-
-    def env_state(self) -> dict:
-        """What every checkpoint records about the env side: the saliency network, frame size, step rate."""
-        cfg, clip = self.cfg, self.splits["train"][0]
-        return {"algo": cfg.algo.name,
-                "saliency_checkpoint": cfg.saliency.checkpoint or str(self.run_dir / "saliency" / "checkpoints" /
-                                                                      "best.pt"),
-                "frame_size": list(clip.size), "step_fps": float(clip.fps), "state_dim": self.env.state_dim}
-
-
 class RLWorkspace(EnvWorkspace):
     """``drive-train`` with ``algo=sac_drive`` (the default): DRIVE's agent (SAC and its variants with a replay
     buffer, or REINFORCE on whole episodes) in the batched env."""
+
+    @classmethod
+    def learner_problems(cls, cfg, found: list[str]) -> list[str]:
+        """REINFORCE updates once per ``train.env_batch`` whole episodes: the split must hold that many clips."""
+        if cfg.agent.variant != "reinforce" or found:
+            return []
+        clips = len(open_split(cfg.data, cfg.data.train_split, train=True))
+        if cfg.train.max_train_clips is not None:
+            clips = min(clips, cfg.train.max_train_clips)
+        if clips < cfg.train.env_batch:
+            return [f"agent.variant=reinforce updates once per {cfg.train.env_batch} whole episodes "
+                    f"(train.env_batch), but the training split has {clips} clip(s): lower train.env_batch"]
+        return []
 
     def setup(self, resumed: dict | None) -> None:
         cfg, device = self.cfg, self.device
@@ -348,33 +174,6 @@ class RLWorkspace(EnvWorkspace):
         self.agent.restore(payload["agent"])
 
 
-def train(cfg: TrainConfig, run_dir: str | Path, writer=None) -> dict:
-    """Train, validate every epoch, keep the checkpoint best on validation, test it once; return the summary.
-
-    Before any compute the preflight checks the config and the data (every problem at once). With
-    ``cfg.resume`` the run continues from its newest intact epoch checkpoint, or, if it was killed before its
-    first epoch ended, from its saliency pretraining's last checkpoint.
-    """
-    return workspace_class(cfg.algo.name)(cfg, run_dir, writer).run()
-
-
-def workspace_class(algo: str) -> type[EnvWorkspace]:
-    """The run-skeleton learner of ``algo.name`` (one of :data:`ALGOS`)."""
-    if algo == "sac_drive":
-        return RLWorkspace
-    if algo in ("q_learning", "sarsa"):
-        from .tabular import TabularWorkspace
-
-        return TabularWorkspace
-    if algo in SB3_CLASSES:
-        from .sb3 import SB3Workspace
-
-        return SB3Workspace
-    from .preflight import PreflightError
-
-    raise PreflightError([f"algo.name={algo!r} is unknown; choose one of {', '.join(ALGOS)}"])
-
-
 def sac_steps(cfg, env, agent, buffer, rollout, transitions, steps, warmup, writer=None, snapshot=None,
               progress: bool = True, batch_size: int | None = None, after_update=None):
     """``steps`` batched env steps of SAC training: collect, then ``updates_per_step`` updates per step once the
@@ -439,12 +238,3 @@ def _reinforce_epoch(cfg, env, agent, dataset, writer) -> float:
 def _average_gradients(optimizer, args, kwargs) -> None:
     """Optimizer step pre-hook: the gradients of the optimizer's parameters, averaged over the processes."""
     distributed.average_gradients(p for group in optimizer.param_groups for p in group["params"])
-
-
-def check_finite(logs: dict[str, float], update: int) -> None:
-    """Raise :class:`NonFiniteError` on a NaN or infinite loss (the training loop adds the last good checkpoint)."""
-    bad = {k: v for k, v in logs.items() if not math.isfinite(v)}
-    if bad:
-        raise NonFiniteError(f"update {update}: non-finite {bad}")
-
-

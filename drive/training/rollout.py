@@ -28,10 +28,7 @@ import torch
 from ..agent import ReplayBuffer
 from ..agent.config import collection_mode
 from ..env import BatchDashCamEnv
-
-
-class NonFiniteError(FloatingPointError):
-    """A loss or a reward is NaN or infinite: the run stops (the message says where its last good checkpoint is)."""
+from ..runs.workspace import NonFiniteError
 
 
 @dataclass

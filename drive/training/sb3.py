@@ -9,8 +9,8 @@ accident head has an LSTM cell, which none of these has): ``algo.sb3.frame_stack
 states instead. Off-policy learners take one gradient step per batched env step (SB3's ``train_freq=1``,
 ``gradient_steps=1``, counted in steps of the vectorised env); PPO's rollout is ``algo.sb3.n_steps`` transitions
 in all, ``n_steps / env_batch`` per clip slot (rounded up). Validation and test play the policy
-deterministically through DRIVE's own episodes and metrics (:func:`drive.training.rl.score_policy`), so the rows
-compare with DRIVE's agent's.
+deterministically through DRIVE's own episodes and metrics
+(:func:`drive.training.env_learner.score_policy`), so the rows compare with DRIVE's agent's.
 
 Checkpoints hold SB3's own saved model (its zip, as bytes). A resumed run continues from the epoch's weights,
 but SB3's replay or rollout buffer and its position in the episodes are not kept, so it does not end with the
@@ -28,7 +28,7 @@ import torch
 
 from ..env.wrappers import ActionGrid, stack_states
 from .algo import SB3_CLASSES
-from .rl import EnvWorkspace, score_policy
+from .env_learner import EnvWorkspace, score_policy
 
 log = logging.getLogger("drive.training")
 
@@ -44,6 +44,15 @@ def sb3_problems(algo: str) -> list[str]:
 
 class SB3Workspace(EnvWorkspace):
     """One of SB3's PPO, TD3, SAC or DQN (``cfg.algo.name``) on the DashCam environment."""
+
+    @classmethod
+    def learner_problems(cls, cfg, found: list[str]) -> list[str]:
+        """Stable-Baselines3 installed (the ``baselines`` extra) and, for DQN, a sound action grid."""
+        problems = sb3_problems(cfg.algo.name)
+        sb3 = cfg.algo.sb3
+        if cfg.algo.name == "dqn" and (len(sb3.grid) != 2 or min(sb3.grid) < 1 or sb3.score_bins < 2):
+            problems.append("algo.sb3: the DQN action grid needs score_bins >= 2 and grid=[columns, rows] >= 1")
+        return problems
 
     def setup(self, resumed: dict | None) -> None:
         import stable_baselines3

@@ -4,9 +4,10 @@ skeleton every learner shares.
 The state is one of ``algo.tabular.cells`` cells of a k-means codebook fitted, before the first epoch, on the
 states of ``fit_clips`` training clips played with uniformly random actions; the action is one of an
 :class:`~drive.env.wrappers.ActionGrid` of accident scores and fixations. The episodes, rewards, validation,
-selection and test are DRIVE's own (:class:`drive.training.rl.EnvWorkspace`, :func:`drive.training.rl.score_policy`),
-so the metrics compare with its agent's. What the table lacks for this task: no memory of the clip (the cell is
-the current state only) and a coarse view of it (K cells for a 128-number state), and a score of five levels.
+selection and test are DRIVE's own (:class:`drive.training.env_learner.EnvWorkspace`,
+:func:`drive.training.env_learner.score_policy`), so the metrics compare with its agent's. What the table lacks
+for this task: no memory of the clip (the cell is the current state only) and a coarse view of it (K cells for a
+128-number state), and a score of five levels.
 
 TensorBoard keys: ``train/reward``, ``train/epsilon``, ``loss/td_error`` every 20 steps; ``val/*``, ``test/*``.
 """
@@ -20,15 +21,36 @@ import torch
 from tqdm import tqdm
 
 from ..agent.tabular import TabularAgent
+from ..data import open_split
 from ..env import BatchDashCamEnv
 from ..env.wrappers import ActionGrid, StateCodebook
-from .rl import EnvWorkspace, score_policy
-from .rollout import NonFiniteError
-from .workspace import limit_clips
+from ..runs.workspace import NonFiniteError, limit_clips
+from .env_learner import EnvWorkspace, score_policy
 
 
 class TabularWorkspace(EnvWorkspace):
     """Q-learning or SARSA (``cfg.algo.name``) on a state codebook and an action grid."""
+
+    @classmethod
+    def learner_problems(cls, cfg, found: list[str]) -> list[str]:
+        """A sound action grid, and (once the shared checks found nothing) enough training states for the
+        codebook: it fits ``algo.tabular.cells`` k-means cells on the states of ``fit_clips`` training clips, at
+        most one state per step, so their steps (from the split's list, nothing decoded) must reach the cells, or
+        the fit would fail after the saliency pretraining."""
+        tab, data = cfg.algo.tabular, cfg.data
+        if len(tab.grid) != 2 or min(tab.grid) < 1 or tab.score_bins < 2:
+            return [f"algo.tabular: the action grid needs score_bins >= 2 and grid=[columns, rows] >= 1, "
+                    f"got score_bins={tab.score_bins}, grid={list(tab.grid)}"]
+        if found:
+            return []
+        records = open_split(data, data.train_split, train=True, maps=False).records
+        chosen = limit_clips(limit_clips(list(range(len(records))), cfg.train.max_train_clips), tab.fit_clips)
+        steps = sum(len(records[i].sampled_indices(data.frame_interval)) for i in chosen)
+        if steps < tab.cells:
+            return [f"algo.tabular.cells={tab.cells}: the codebook is fitted on the states of {len(chosen)} "
+                    f"training clip(s) (algo.tabular.fit_clips={tab.fit_clips}), which give at most {steps} "
+                    f"distinct states; set algo.tabular.cells to at most {steps}, or fit on more or longer clips"]
+        return []
 
     def setup(self, resumed: dict | None) -> None:
         cfg = self.cfg

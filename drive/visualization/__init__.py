@@ -1,4 +1,4 @@
-"""Figures and overlay videos of DRIVE's attention, from recorded episodes (``drive.training.attention_record``).
+"""Figures and overlay videos of DRIVE's attention, from recorded episodes (``drive.inference.attention_record``).
 
 Everything here only reads arrays: frames are RGB uint8, maps are in [0, 1] at any resolution (resized to the
 frame), points are (x, y) pixels of the frame.

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from drive.training.episodes import save_scores
+from drive.evaluation.dumps import save_scores
 
 from .test_results_table import noisy_played
 from .test_results_table import script as load_script

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from drive.evaluation.dumps import save_scores
 from drive.evaluation.protocols import evaluate
-from drive.training.episodes import save_scores
 
 from .test_results_table import noisy_played
 from .test_results_table import script as load_script

@@ -7,10 +7,11 @@ import pytest
 from drive.data.synthetic import SceneConfig, generate_clip
 from drive.env import EnvConfig
 from drive.env.defaults import default_observer
+from drive.evaluation.dumps import save_scores
 from drive.evaluation.protocols import evaluate
 from drive.evaluation.report import BASELINES, applies, baseline_scores, evaluate_dump, load_dump
+from drive.inference.episodes import play_dataset
 from drive.seeding import derive_rng
-from drive.training.episodes import play_dataset, save_scores
 
 
 def played(events: bool = True) -> dict:

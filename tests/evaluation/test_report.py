@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from drive.cli.evaluate import main as eval_main
+from drive.evaluation.dumps import save_scores
 from drive.evaluation.protocols import evaluate
 from drive.evaluation.report import baseline_scores, load_dump
-from drive.training.episodes import save_scores
 
 
 def played():

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from drive.evaluation.dumps import save_scores
 from drive.evaluation.sweeps import configuration, interval, runs_by_configuration
-from drive.training.episodes import save_scores
 
 SCRIPTS = Path(__file__).resolve().parents[2] / "scripts"
 

@@ -16,7 +16,8 @@ def tiny_root(tmp_path_factory):
 def tiny_saliency(tiny_root, tmp_path_factory):
     """A light saliency network pretrained for one epoch on two clips of ``tiny_root``: runs that set
     ``saliency.checkpoint`` to it skip pretraining (seconds instead of a minute per run)."""
-    from drive.training.saliency import DataConfig, SaliencyTrainConfig, train_saliency
+    from drive.data import DataConfig
+    from drive.pretraining.saliency import SaliencyTrainConfig, train_saliency
 
     cfg = SaliencyTrainConfig(data=DataConfig(root=str(tiny_root), frame_interval=3, synthetic_preset=None,
                                               test_split=None), epochs=1, max_train_clips=2, max_val_clips=1)

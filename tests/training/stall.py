@@ -2,7 +2,7 @@
 
 import time
 
-from drive.training import distributed
+from drive.runs import distributed
 
 here = distributed.init_from_env("cpu")
 with distributed.stop_on_timeout(grace=3.0):

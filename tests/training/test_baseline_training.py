@@ -13,6 +13,9 @@ from drive.baselines import BaselineConfig
 from drive.cli._hydra import to_schema
 from drive.cli.train_baseline import CONFIGS  # registers the schema
 from drive.evaluation.protocols import evaluate
+from drive.inference.predict import load_run
+from drive.runs.checkpoints import load_checkpoint
+from drive.runs.preflight import PreflightError
 from drive.training.anticipators import (
     BaselineLoop,
     BaselineRunConfig,
@@ -21,9 +24,6 @@ from drive.training.anticipators import (
     resume_baseline_config,
     train_baseline,
 )
-from drive.training.checkpoints import load_checkpoint
-from drive.training.predict import load_run
-from drive.training.preflight import PreflightError
 
 from ..baselines.builders import small, write_feature_dataset, write_feature_split
 

@@ -8,10 +8,11 @@ import sys
 import pytest
 import torch
 
+from drive.data import DataConfig, open_split
 from drive.env import EnvConfig, make_observer
-from drive.training.cache import CacheBuildConfig, build_cache, check_cache_build
-from drive.training.preflight import PreflightError
-from drive.training.saliency import DataConfig, SaliencyModelConfig, build_model, open_split
+from drive.precompute.cache import CacheBuildConfig, build_cache, check_cache_build
+from drive.pretraining.saliency import SaliencyModelConfig, build_model
+from drive.runs.preflight import PreflightError
 from drive.vision.attention import frames_key
 
 from .torchrun import ROOT, torchrun, torchrun_env

@@ -7,9 +7,10 @@ import json
 import pytest
 import torch
 
-from drive.training.checkpoints import load_checkpoint
-from drive.training.preflight import PreflightError, check_train
-from drive.training.rl import resume_config, train
+from drive.runs.checkpoints import load_checkpoint
+from drive.runs.preflight import PreflightError
+from drive.training.env_learner import resume_config
+from drive.training.registry import check_train, train
 
 from .test_rl_training import config
 from .torchrun import torchrun

@@ -9,9 +9,10 @@ import time
 import pytest
 import torch
 
-from drive.training.checkpoints import load_checkpoint
-from drive.training.preflight import PreflightError, check_saliency
-from drive.training.saliency import DataConfig, SaliencyTrainConfig, train_saliency
+from drive.data import DataConfig
+from drive.pretraining.saliency import SaliencyTrainConfig, check_saliency, train_saliency
+from drive.runs.checkpoints import load_checkpoint
+from drive.runs.preflight import PreflightError
 
 from .torchrun import ROOT, torchrun, torchrun_command, torchrun_env
 
@@ -127,7 +128,7 @@ def test_one_clip_per_step_draws_what_it_always_has(tiny_root, tmp_path):
 
 
 def test_a_non_finite_loss_stops_the_run_before_it_steps(tiny_root, tmp_path, monkeypatch):
-    import drive.training.saliency as saliency
+    import drive.pretraining.saliency as saliency
 
     steps = []
     monkeypatch.setattr(saliency, "saliency_loss", lambda cfg, model, pred, target: pred.sum() * float("nan"))

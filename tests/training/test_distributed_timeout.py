@@ -20,7 +20,7 @@ def test_a_hung_rank_ends_the_job_naming_it():
 def test_the_timeout_is_read_from_the_environment(monkeypatch):
     import pytest
 
-    from drive.training.distributed import DEFAULT_TIMEOUT_S, timeout_seconds
+    from drive.runs.distributed import DEFAULT_TIMEOUT_S, timeout_seconds
 
     monkeypatch.delenv("DRIVE_DIST_TIMEOUT", raising=False)
     assert timeout_seconds() == DEFAULT_TIMEOUT_S == 1800

@@ -12,8 +12,8 @@ from hydra import compose, initialize_config_dir
 
 from drive.cli._hydra import to_schema
 from drive.cli.features import CONFIGS  # registers the schema
-from drive.data import open_dataset
-from drive.training.features import (
+from drive.data import DataConfig, open_dataset, open_split
+from drive.precompute.features import (
     BoxConfig,
     FeaturesConfig,
     clip_stem,
@@ -21,8 +21,8 @@ from drive.training.features import (
     select_boxes,
     write_features,
 )
-from drive.training.preflight import PreflightError
-from drive.training.saliency import DataConfig, SaliencyModelConfig, build_model, open_split
+from drive.pretraining.saliency import SaliencyModelConfig, build_model
+from drive.runs.preflight import PreflightError
 from drive.vision.attention import to_tensor
 from drive.vision.objects import roi_align
 
@@ -176,7 +176,7 @@ def test_bad_user_detections_anywhere_are_refused_before_compute(tiny_root, tiny
 def test_two_video_ids_sharing_a_feature_file_are_refused(monkeypatch, tiny_root, tiny_saliency, tmp_path):
     from types import SimpleNamespace
 
-    import drive.training.features as features
+    import drive.precompute.features as features
 
     ids = ["Normal/a+b", "Normal/a_b", "Normal/c"]
     monkeypatch.setattr(features, "open_split", lambda data, split, maps=True: SimpleNamespace(

@@ -10,8 +10,8 @@ import torch.distributed as dist
 import torch.multiprocessing as mp
 from torch.nn.parallel import DistributedDataParallel
 
-from drive.training import distributed
-from drive.training.saliency import SaliencyModelConfig, SaliencyTrainConfig, _step, build_model
+from drive.pretraining.saliency import SaliencyModelConfig, SaliencyTrainConfig, _step, build_model
+from drive.runs import distributed
 
 SIZE = (3, 48, 64)
 

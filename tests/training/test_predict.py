@@ -15,12 +15,12 @@ import pytest
 
 from drive.agent import AgentConfig
 from drive.cli.predict import main as predict_main
-from drive.data import Clip, Letterbox
+from drive.data import Clip, DataConfig, Letterbox
 from drive.data.errors import DatasetError
 from drive.data.transforms import LetterboxGeometry
 from drive.data.video import VideoStreamWriter, count_frames, iter_frames, read_video, video_size, write_video
 from drive.env import DashCamEnv
-from drive.training.predict import (
+from drive.inference.predict import (
     load_run,
     load_video_clip,
     plan_sampling,
@@ -28,8 +28,9 @@ from drive.training.predict import (
     predict,
     render_step,
 )
-from drive.training.rl import LoopConfig, TrainConfig, train
-from drive.training.saliency import DataConfig, SaliencyModelConfig
+from drive.pretraining.saliency import SaliencyModelConfig
+from drive.training.env_learner import LoopConfig, TrainConfig
+from drive.training.registry import train
 
 # The tiny run is trained on 48x112 frames at 5 steps per second (the tiny preset with frame_interval 2).
 FRAME_SIZE, STEP_FPS = (48, 112), 5.0

@@ -7,7 +7,9 @@ import numpy as np
 import pytest
 import torch
 
-from drive.training.preflight import PreflightError
+from drive.data import DataConfig
+from drive.pretraining.saliency import SaliencyModelConfig
+from drive.runs.preflight import PreflightError
 from drive.training.probes import (
     GRUProbe,
     ProbeConfig,
@@ -17,7 +19,6 @@ from drive.training.probes import (
     resume_probe_config,
     train_probe,
 )
-from drive.training.saliency import DataConfig, SaliencyModelConfig
 
 
 def config(root, saliency, **probe) -> ProbeConfig:

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from drive.training.saliency import DataConfig, open_split
+from drive.data import DataConfig, open_split
 
 from ..evaluation.test_results_table import script
 

@@ -10,9 +10,11 @@ from hydra import compose, initialize_config_dir
 
 from drive.agent import AgentConfig
 from drive.cli.train import CONFIGS, to_config
-from drive.training.checkpoints import load_checkpoint
-from drive.training.rl import LoopConfig, SaliencyStage, TrainConfig, train
-from drive.training.saliency import DataConfig
+from drive.data import DataConfig
+from drive.pretraining.saliency import SaliencyStage
+from drive.runs.checkpoints import load_checkpoint
+from drive.training.env_learner import LoopConfig, TrainConfig
+from drive.training.registry import train
 
 
 def config(root, **agent) -> TrainConfig:
@@ -84,7 +86,7 @@ def test_train_config_composes_for_every_agent_and_rejects_typos():
 
 
 def test_a_non_finite_loss_stops_with_a_clear_message():
-    from drive.training.rl import check_finite
+    from drive.training.env_learner import check_finite
 
     check_finite({"loss/critic": 1.0}, 3)
     with pytest.raises(FloatingPointError, match="update 7: non-finite .*loss/critic"):  # the loop adds the file

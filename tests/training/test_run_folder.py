@@ -10,9 +10,10 @@ import sys
 
 import pytest
 
-from drive.training.preflight import PreflightError
-from drive.training.run_folder import claim_run_folder, folder_kind, occupants
-from drive.training.saliency import DataConfig, SaliencyTrainConfig, train_saliency
+from drive.data import DataConfig
+from drive.pretraining.saliency import SaliencyTrainConfig, train_saliency
+from drive.runs.preflight import PreflightError
+from drive.runs.run_folder import claim_run_folder, folder_kind, occupants
 
 from .torchrun import ROOT, torchrun_env
 

@@ -8,8 +8,9 @@ import torch
 from hydra import compose, initialize_config_dir
 
 from drive.cli.train_saliency import CONFIGS, to_config
-from drive.training.checkpoints import keep_last, load_checkpoint, save_checkpoint
-from drive.training.saliency import DataConfig, SaliencyTrainConfig, evaluate, open_split, train_saliency
+from drive.data import DataConfig, open_split
+from drive.pretraining.saliency import SaliencyTrainConfig, evaluate, train_saliency
+from drive.runs.checkpoints import keep_last, load_checkpoint, save_checkpoint
 from drive.vision.saliency import build_saliency_model, load_saliency_checkpoint
 
 

@@ -6,10 +6,12 @@ import json
 import numpy as np
 import pytest
 
+from drive.data import DataConfig
+from drive.pretraining.saliency import SaliencyModelConfig
+from drive.runs.checkpoints import load_checkpoint
 from drive.training.algo import AlgoConfig, SB3Config
-from drive.training.checkpoints import load_checkpoint
-from drive.training.rl import LoopConfig, TrainConfig, train
-from drive.training.saliency import DataConfig, SaliencyModelConfig
+from drive.training.env_learner import LoopConfig, TrainConfig
+from drive.training.registry import train
 
 pytest.importorskip("stable_baselines3")  # the baselines extra; scripts/setup.sh installs it
 

@@ -9,11 +9,14 @@ from hydra import compose, initialize_config_dir
 
 from drive.agent.tabular import TabularConfig
 from drive.cli.train import CONFIGS, to_config
-from drive.training.checkpoints import load_checkpoint
-from drive.training.predict import load_run
-from drive.training.preflight import PreflightError
-from drive.training.rl import AlgoConfig, LoopConfig, TrainConfig, train
-from drive.training.saliency import DataConfig, SaliencyModelConfig
+from drive.data import DataConfig
+from drive.inference.predict import load_run
+from drive.pretraining.saliency import SaliencyModelConfig
+from drive.runs.checkpoints import load_checkpoint
+from drive.runs.preflight import PreflightError
+from drive.training.algo import AlgoConfig
+from drive.training.env_learner import LoopConfig, TrainConfig
+from drive.training.registry import train
 
 
 def config(root, saliency, rule="q_learning", epochs=2) -> TrainConfig:
@@ -62,7 +65,7 @@ def test_the_algo_group_composes_and_an_unknown_learner_is_refused(tiny_root, tm
 
 
 def test_more_cells_than_the_fit_clips_have_states_is_refused_before_compute(tiny_root, tiny_saliency, tmp_path):
-    from drive.training.preflight import check_train
+    from drive.training.registry import check_train
 
     cfg = config(tiny_root, tiny_saliency)
     cfg.algo.tabular.cells, cfg.algo.tabular.fit_clips = 64, 4

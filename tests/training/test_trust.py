@@ -10,12 +10,14 @@ import pytest
 import torch
 
 from drive.agent import AgentConfig
-from drive.training import rl
-from drive.training.checkpoints import CheckpointError, load_checkpoint, save_checkpoint
-from drive.training.preflight import PreflightError
-from drive.training.rl import LoopConfig, TrainConfig, latest_checkpoint, resume_config, train
-from drive.training.saliency import DataConfig, SaliencyModelConfig, SaliencyTrainConfig, train_saliency
-from drive.training.workspace import epoch_checkpoints
+from drive.data import DataConfig
+from drive.pretraining.saliency import SaliencyModelConfig, SaliencyTrainConfig, train_saliency
+from drive.runs.checkpoints import CheckpointError, load_checkpoint, save_checkpoint
+from drive.runs.preflight import PreflightError
+from drive.runs.workspace import epoch_checkpoints
+from drive.training import env_learner, rl
+from drive.training.env_learner import LoopConfig, TrainConfig, latest_checkpoint, resume_config
+from drive.training.registry import train
 
 
 def quick(root, saliency, **loop) -> TrainConfig:
@@ -172,7 +174,7 @@ def test_a_run_killed_in_saliency_pretraining_resumes_it(tiny_root, tmp_path, mo
                                    max_val_clips=1)
 
     whole = train_saliency(cfg(2), tmp_path / "whole")
-    from drive.training import saliency
+    from drive.pretraining import saliency
 
     calls = {"n": 0}
     evaluate = saliency.evaluate
@@ -308,7 +310,7 @@ def test_temporary_files_carry_the_process_id(tmp_path):
 
 def test_the_oracle_asked_for_without_risk_files_fails_before_playing(tiny_root, tmp_path, capsys):
     from drive.cli.evaluate import main as eval_main
-    from drive.training.preflight import risk_problems
+    from drive.runs.preflight import risk_problems
 
     root = tmp_path / "data"
     shutil.copytree(tiny_root, root)
@@ -347,7 +349,7 @@ def test_reinforce_plays_clips_of_different_lengths_to_their_own_ends(monkeypatc
     monkeypatch.setattr(agent, "update", record)
     assert np.isfinite(rl._reinforce_epoch(cfg, env, agent, clips, None))
     assert seen["reward"].shape == (9, 2) and sorted(seen["mask"].sum(axis=0).tolist()) == [4, 9]
-    assert rl.clip_lengths(clips) == [4, 9]
+    assert env_learner.clip_lengths(clips) == [4, 9]
 
 
 def test_a_mistyped_transform_is_named_as_unknown_even_without_a_size():
@@ -368,7 +370,7 @@ def test_an_event_oracle_asked_for_on_a_dump_without_events_is_an_error(tmp_path
 
 
 def test_a_learner_must_supply_every_hook_of_the_run_skeleton():
-    from drive.training.workspace import Workspace
+    from drive.runs.workspace import Workspace
 
     class Partial(Workspace):
         def preflight(self):

@@ -14,8 +14,8 @@ from drive.baselines import BaselineConfig
 from drive.data import open_dataset
 from drive.data.errors import DatasetError
 from drive.data.validate import validate
+from drive.runs.preflight import PreflightError
 from drive.training.anticipators import BaselineLoop, BaselineRunConfig, FeatureDataConfig, train_baseline
-from drive.training.preflight import PreflightError
 
 from ..baselines.builders import write_feature_dataset
 

@@ -10,7 +10,9 @@ import pytest
 import torch
 
 from drive.env import EnvConfig, make_observer
-from drive.training.preflight import PreflightError, check_saliency, check_train
+from drive.pretraining.saliency import check_saliency
+from drive.runs.preflight import PreflightError
+from drive.training.registry import check_train
 from drive.vision.compiled import CompiledOrEager
 from drive.vision.saliency import build_saliency_model
 
@@ -50,8 +52,9 @@ def test_a_network_that_fails_to_compile_runs_eager_with_a_warning(monkeypatch, 
 def test_bfloat16_autocast_is_refused_on_the_cpu(tmp_path):
     with pytest.raises(ValueError, match="autocast_bf16 runs the network in bfloat16 on CUDA"):
         make_observer(model(), EnvConfig(autocast_bf16=True), "cpu")
-    from drive.training.rl import TrainConfig
-    from drive.training.saliency import DataConfig, SaliencyTrainConfig
+    from drive.data import DataConfig
+    from drive.pretraining.saliency import SaliencyTrainConfig
+    from drive.training.env_learner import TrainConfig
 
     data = DataConfig(root=str(tmp_path / "absent"), synthetic_preset=None)  # reported with the rest
     train = TrainConfig(data=data, device="cpu")

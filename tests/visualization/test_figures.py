@@ -6,8 +6,8 @@ import pytest
 
 from drive.data.synthetic import SceneConfig, generate_clip
 from drive.env import EnvConfig, default_observer
+from drive.inference.attention_record import record_attention
 from drive.seeding import derive_rng
-from drive.training.attention_record import record_attention
 from drive.visualization import (
     attention_grid,
     fixation_trajectory,

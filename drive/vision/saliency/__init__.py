@@ -10,23 +10,11 @@ features, with C = ``model.out_channels``, ``model.stride`` = 8 and ``model.name
 
 from __future__ import annotations
 
-from torch import nn
-
+from .checkpoint import load_saliency_checkpoint
 from .light import LightSaliency
 from .losses import kld_cc_loss, mlnet_loss
 from .mlnet import MLNet, VGGWeightsError, count_conv_macs
-
-SALIENCY_MODELS: dict[str, type[nn.Module]] = {"mlnet": MLNet, "light": LightSaliency}
-
-
-def build_saliency_model(name: str, **kwargs) -> nn.Module:
-    """Instantiate the saliency model registered as ``name`` with constructor ``kwargs``."""
-    if name not in SALIENCY_MODELS:
-        raise ValueError(f"unknown saliency model {name!r}; choose one of {sorted(SALIENCY_MODELS)}")
-    return SALIENCY_MODELS[name](**kwargs)
-
-
-from .checkpoint import load_saliency_checkpoint  # noqa: E402  (uses build_saliency_model)
+from .models import SALIENCY_MODELS, build_saliency_model
 
 __all__ = [
     "SALIENCY_MODELS",

@@ -8,6 +8,7 @@ import torch
 from torch import nn
 
 from ...fileio import CheckpointError, load_checkpoint
+from .models import build_saliency_model
 
 
 def load_saliency_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> nn.Module:
@@ -15,7 +16,6 @@ def load_saliency_checkpoint(path: str | Path, map_location: str | torch.device 
 
     The file is read with ``weights_only=True``: it holds tensors and plain values, never code.
     """
-    from . import build_saliency_model  # the package imports this module, so import lazily
 
     payload = load_checkpoint(path, map_location, kind="saliency")
     missing = {"model_name", "state_dict"} - set(payload)

@@ -30,11 +30,11 @@ from ..env import EnvConfig, make_observer
 from ..env.actions import action_to_fixation, action_to_score
 from ..env.dashcam import render_attention
 from ..fileio import atomic_write_text
+from ..runs.checkpoints import load_checkpoint
 from ..vision.attention import AttentionObserver, to_tensor
 from ..vision.saliency import load_saliency_checkpoint
-from .checkpoints import load_checkpoint
 
-log = logging.getLogger("drive.training.predict")
+log = logging.getLogger("drive.inference.predict")
 
 #: Relative difference between the achieved step rate and the agent's trained rate above which to warn.
 RATE_TOLERANCE = 0.10
@@ -308,8 +308,9 @@ def predict(video: str | Path, checkpoint: str | Path, out_dir: str | Path, over
 
 def score_split(checkpoint: str | Path, split: str, out: str | Path, device: str = "cpu") -> Path:
     """Play the agent of ``checkpoint`` deterministically over a split of its training data; write a score dump."""
-    from .episodes import play_dataset, save_scores
-    from .saliency import DataConfig, open_split
+    from ..data import DataConfig, open_split
+    from ..evaluation.dumps import save_scores
+    from .episodes import play_dataset
 
     payload, env_cfg, observer, agent = load_run(checkpoint, device)
     dataset = open_split(DataConfig(**payload["config"]["data"]), split)

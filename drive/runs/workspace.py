@@ -29,15 +29,18 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from ..evaluation.dumps import save_scores
 from ..fileio import atomic_write_text
 from ..seeding import restore_rng_states, rng_states, seed_everything
 from . import distributed
 from .checkpoints import CheckpointError, code_version, keep_last, load_checkpoint, machine_info, save_checkpoint
-from .episodes import save_scores
-from .rollout import NonFiniteError
 from .run_folder import APPS, claim_run_folder, folder_kind, write_run_record
 
 log = logging.getLogger("drive.training")
+
+
+class NonFiniteError(FloatingPointError):
+    """A loss or a reward is NaN or infinite: the run stops (the message says where its last good checkpoint is)."""
 
 RUN_CONFIG = "config.json"  # the resolved config, written when a run starts (resume reads it before epoch 1)
 

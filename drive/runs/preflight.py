@@ -13,7 +13,6 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..agent.config import VARIANTS
 from ..data.registry import FORMATS
 from ..data.transforms import TRANSFORMS
 from ..data.validate import check_splits
@@ -21,8 +20,6 @@ from ..env.config import EnvConfig
 from ..vision.attention import FUSIONS
 from ..vision.saliency import SALIENCY_MODELS
 
-SALIENCY_LOSSES = ("kld_cc", "mlnet")
-PRIOR_DIVISORS = ("cells", "reference")
 NEGATIVE_REWARDS = ("constant", "reference")
 MAPS = ("salmap", "focus")
 
@@ -169,103 +166,6 @@ def _with_data(problems: list[str], data, prepare, roles: dict, need_both_classe
     problems += data_problems(data, roles, need_both_classes)
 
 
-def check_train(cfg, prepare=None, world_size: int = 1) -> None:
-    """Raise :class:`PreflightError` listing every problem of a ``drive-train`` config and its data.
-    ``prepare(cfg.data)`` may create the data (see :func:`_with_data`); ``world_size``: the number of torchrun
-    processes the run is split over."""
-    from .algo import ALGOS, SB3_CLASSES
-
-    problems = device_problems(cfg.device)
-    problems += env_problems(cfg.env)
-    problems += autocast_problems("env.autocast_bf16", cfg.env.autocast_bf16, cfg.device)
-    _choice(problems, "algo.name", cfg.algo.name, ALGOS)
-    _choice(problems, "agent.variant", cfg.agent.variant, VARIANTS)
-    loop = cfg.train
-    from ..evaluation.protocols import PROTOCOLS
-
-    _choice(problems, "train.protocol", loop.protocol, sorted(PROTOCOLS))
-    if loop.protocol in PROTOCOLS and loop.select_metric not in metric_names(loop.protocol):
-        problems.append(f"train.select_metric={loop.select_metric!r} is not a metric of the {loop.protocol!r} "
-                        f"protocol; it reports {', '.join(sorted(metric_names(loop.protocol)))}")
-    for key in ("epochs", "env_batch", "eval_batch", "keep_checkpoints"):
-        _at_least(problems, f"train.{key}", getattr(loop, key))
-    for key in ("max_train_clips", "max_val_clips", "max_test_clips"):
-        _at_least(problems, f"train.{key}", getattr(loop, key))
-    _at_least(problems, "train.start_steps", loop.start_steps, 0)
-    _at_least(problems, "train.checkpoint_every_updates", loop.checkpoint_every_updates, 0)
-    problems += saliency_model_problems(cfg.saliency)
-    if not cfg.saliency.checkpoint:
-        _choice(problems, "pretrain.loss", cfg.pretrain.loss, SALIENCY_LOSSES)
-        _at_least(problems, "pretrain.epochs", cfg.pretrain.epochs)
-    if world_size > 1:
-        if cfg.algo.name != "sac_drive" or cfg.agent.variant == "reinforce":
-            problems.append(f"algo.name={cfg.algo.name}, agent.variant={cfg.agent.variant} runs on one process; "
-                            "under torchrun drive-train trains algo=sac_drive with a SAC variant (no REINFORCE)")
-        problems += world_problems(world_size, "train.env_batch", loop.env_batch, None, "")
-        problems += world_problems(world_size, "agent.batch_size", cfg.agent.batch_size, None, "")
-    data, before = cfg.data, len(problems)
-    _with_data(problems, data, prepare, {"train": data.train_split, "validation": data.val_split,
-                                         "test": data.test_split}, need_both_classes=("validation", "test"))
-    if world_size > 1 and len(problems) == before and Path(data.root).exists():  # the splits read
-        from .saliency import open_split
-
-        clips = len(open_split(data, data.train_split, train=True))
-        problems += world_problems(world_size, "", None, min(clips, loop.max_train_clips or clips),
-                                   "train.max_train_clips or the split")
-        if not cfg.saliency.checkpoint:
-            problems += world_problems(world_size, "", None, min(clips, cfg.pretrain.max_clips or clips),
-                                       "pretrain.max_clips or the split, for the saliency pretraining")
-    if cfg.agent.variant == "reinforce" and cfg.algo.name == "sac_drive" and not problems:
-        problems += _reinforce_problems(cfg)
-    if cfg.algo.name in SB3_CLASSES:
-        from .sb3 import sb3_problems
-
-        problems += sb3_problems(cfg.algo.name)
-        if cfg.algo.name == "dqn" and (len(cfg.algo.sb3.grid) != 2 or min(cfg.algo.sb3.grid) < 1
-                                       or cfg.algo.sb3.score_bins < 2):
-            problems.append("algo.sb3: the DQN action grid needs score_bins >= 2 and grid=[columns, rows] >= 1")
-    if cfg.algo.name in ("q_learning", "sarsa"):
-        tab = cfg.algo.tabular
-        if len(tab.grid) != 2 or min(tab.grid) < 1 or tab.score_bins < 2:
-            problems.append(f"algo.tabular: the action grid needs score_bins >= 2 and grid=[columns, rows] >= 1, "
-                            f"got score_bins={tab.score_bins}, grid={list(tab.grid)}")
-        if not problems:
-            problems += _codebook_problems(cfg)
-    if problems:
-        raise PreflightError(problems)
-
-
-def _codebook_problems(cfg) -> list[str]:
-    """The tabular learners fit ``algo.tabular.cells`` k-means cells on the states of ``fit_clips`` training
-    clips: at most one state per step, so the clips' steps (from the split's list, nothing decoded) must be at
-    least the cells, or the fit would fail after the saliency pretraining."""
-    from .saliency import open_split
-    from .workspace import limit_clips
-
-    tab, data = cfg.algo.tabular, cfg.data
-    train = open_split(data, data.train_split, train=True, maps=False)
-    records = train.records
-    chosen = limit_clips(limit_clips(list(range(len(records))), cfg.train.max_train_clips), tab.fit_clips)
-    steps = sum(len(records[i].sampled_indices(data.frame_interval)) for i in chosen)
-    if steps < tab.cells:
-        return [f"algo.tabular.cells={tab.cells}: the codebook is fitted on the states of {len(chosen)} training "
-                f"clip(s) (algo.tabular.fit_clips={tab.fit_clips}), which give at most {steps} distinct states; "
-                f"set algo.tabular.cells to at most {steps}, or fit on more or longer clips"]
-    return []
-
-
-def _reinforce_problems(cfg) -> list[str]:
-    from .saliency import open_split
-
-    clips = len(open_split(cfg.data, cfg.data.train_split, train=True))
-    if cfg.train.max_train_clips is not None:
-        clips = min(clips, cfg.train.max_train_clips)
-    if clips < cfg.train.env_batch:
-        return [f"agent.variant=reinforce updates once per {cfg.train.env_batch} whole episodes "
-                f"(train.env_batch), but the training split has {clips} clip(s): lower train.env_batch"]
-    return []
-
-
 def world_problems(world_size: int, batch_key: str, batch: int | None, clips: int | None, clips_key: str) -> list[str]:
     """What keeps a run from splitting over ``world_size`` processes: a global batch (``batch_key``) that does not
     divide among them, or fewer training clips (``clips``) than processes (a process would have none)."""
@@ -281,36 +181,6 @@ def world_problems(world_size: int, batch_key: str, batch: int | None, clips: in
     return problems
 
 
-def check_saliency(cfg, prepare=None, world_size: int = 1) -> None:
-    """Raise :class:`PreflightError` listing every problem of a ``drive-train-saliency`` config and its data
-    (``world_size``: the number of torchrun processes the run is split over)."""
-    problems = device_problems(cfg.device)
-    problems += autocast_problems("autocast_bf16", cfg.autocast_bf16, cfg.device)
-    _choice(problems, "loss", cfg.loss, SALIENCY_LOSSES)
-    _choice(problems, "prior_divisor", cfg.prior_divisor, PRIOR_DIVISORS)
-    for key in ("epochs", "batch_frames", "keep_checkpoints"):
-        _at_least(problems, key, getattr(cfg, key))
-    _at_least(problems, "num_workers", cfg.num_workers, 0)
-    _at_least(problems, "clips_per_step", cfg.clips_per_step)
-    problems += saliency_model_problems(cfg.saliency)
-    if world_size > 1:
-        problems += world_problems(world_size, "clips_per_step", cfg.clips_per_step or world_size, None, "")
-        if cfg.saliency.options.get("norm") == "batch":
-            problems.append("saliency.options.norm=batch: BatchNorm's statistics would be each process's own under "
-                            "torchrun; use norm=group (the default)")
-    data, before = cfg.data, len(problems)
-    _with_data(problems, data, prepare, {"train": data.train_split, "validation": data.val_split,
-                                         "test": data.test_split})
-    if world_size > 1 and len(problems) == before and Path(data.root).exists():  # the splits read
-        from .saliency import open_split
-
-        clips = len(open_split(data, data.train_split, train=True))
-        clips = min(clips, cfg.max_train_clips or clips)
-        problems += world_problems(world_size, "clips_per_step", None, clips, "max_train_clips or the split")
-    if problems:
-        raise PreflightError(problems)
-
-
 def oracle_problems(data, split: str, names: list[str]) -> list[str]:
     """What keeps the privileged baselines ``names`` from scoring ``split``: the TTC ``oracle`` needs every
     clip's ``risk/`` file (see :func:`risk_problems`), the event oracles the clips' synthetic events (checked on
@@ -318,7 +188,7 @@ def oracle_problems(data, split: str, names: list[str]) -> list[str]:
     problems = risk_problems(data, split) if "oracle" in names else []
     events = [n for n in names if n != "oracle"]
     if events:
-        from .saliency import open_split
+        from ..data import open_split
 
         clip = open_split(data, split)[0]
         if "onset" not in clip.meta:
@@ -330,7 +200,7 @@ def oracle_problems(data, split: str, names: list[str]) -> list[str]:
 def risk_problems(data, split: str) -> list[str]:
     """What keeps the ``oracle`` baseline from scoring ``split``: clips without their ``risk/`` file (only the
     synthetic generator writes them), checked from the list alone, before any clip is played."""
-    from .saliency import open_split
+    from ..data import open_split
 
     try:
         dataset = open_split(data, split)

@@ -78,6 +78,11 @@ def device_for(name: str) -> torch.device:
     return device
 
 
+def resolve_device(name: str) -> torch.device:
+    """"auto" (CUDA when available), "cpu" or "cuda[:N]"; under torchrun a bare "cuda" is the process's own GPU."""
+    return device_for(name)
+
+
 def init_from_env(device: str = "auto") -> World:
     """Join the process group ``torchrun`` set up, when there is one of more than one process; idempotent."""
     here = env_world()

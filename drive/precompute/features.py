@@ -37,18 +37,20 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from ..data import DataConfig, ensure_data, open_split
 from ..data.dad import FEATURES_MANIFEST
 from ..data.errors import DatasetError
 from ..data.features import box_order_problem
 from ..fileio import ARRAY_FILE_ERRORS, atomic_write_text, partial_path
+from ..pretraining.saliency import SaliencyStage, saliency_model
+from ..runs.distributed import resolve_device
+from ..runs.preflight import PreflightError, data_problems, device_problems, saliency_model_problems
 from ..seeding import seed_everything
 from ..vision.attention import to_tensor
 from ..vision.objects import frame_feature, roi_align
-from .preflight import PreflightError, data_problems, device_problems, saliency_model_problems
-from .rl import SaliencyStage, saliency_model
-from .saliency import DataConfig, SaliencyModelConfig, build_model, ensure_data, open_split, resolve_device
+from ..vision.saliency.config import SaliencyModelConfig, build_model
 
-log = logging.getLogger("drive.training.features")
+log = logging.getLogger("drive.precompute.features")
 
 MANIFEST = FEATURES_MANIFEST
 SOURCES = ("synthetic", "file")

@@ -3,21 +3,18 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from pathlib import Path
 
 import numpy as np
 
 from ..data import Clip
 from ..env import BatchDashCamEnv, EnvConfig
-from ..fileio import partial_path
+from ..evaluation.dumps import EVENT_KEYS, event_step
 from ..vision.attention import AttentionObserver
 
 # A policy maps (obs (B, D), recurrent state) to (actions (B, 3) in [-1, 1], new recurrent state).
 Policy = Callable[[np.ndarray, object], tuple[np.ndarray, object]]
 KEYS = ("scores", "fixations", "gt_fixations", "gt_fixation_mask", "rewards", "labels", "toas", "fps", "video_ids",
         "risk", "onsets", "cues", "near_miss_onsets")
-#: Per-clip event steps a score dump carries (synthetic data): dump key -> the Clip.meta key it comes from.
-EVENT_KEYS = {"onsets": "onset", "cues": "cue", "near_miss_onsets": "near_miss_onset"}
 
 
 def play_dataset(policy: Policy, initial_hidden: Callable[[int], object], dataset: Sequence[Clip],
@@ -72,38 +69,3 @@ def _play(policy, initial_hidden, env: BatchDashCamEnv, indices: list[int], out:
         out["risk"].append(episode.clip.risk)  # synthetic ground-truth time to collision, or None
         for key, name in EVENT_KEYS.items():
             out[key].append(event_step(episode.clip.meta, name))
-
-
-def event_step(meta: dict, name: str) -> int | None:
-    """A clip's synthetic event step for a score dump: -1 for none, None where the dataset never records it."""
-    return None if name not in meta else (-1 if meta[name] is None else int(meta[name]))
-
-
-def _recorded(values) -> bool:
-    """Whether every clip has a value (the event steps of synthetic data; None where a dataset has none)."""
-    return values is not None and len(values) > 0 and all(v is not None for v in values)
-
-
-def save_scores(path: Path, played: dict) -> None:
-    """A score dump: ``scores`` (N, T_max) padded with NaN, ``lengths`` (N,), ``labels``, ``toas`` (steps),
-    ``fps``, ``video_ids``, fixations (N, T_max, 2) with their ground truth and mask, ``risk`` (N, T_max)
-    seconds to collision when every clip has it (synthetic data), and the (N,) int64 event steps ``onsets``,
-    ``cues`` and ``near_miss_onsets`` (-1 where a clip has no such event), each when every clip records it
-    (synthetic data). No pickled objects."""
-    lengths = np.array([len(s) for s in played["scores"]])
-    width = int(lengths.max())
-
-    def pad(arrays, fill, tail=()):
-        out = np.full((len(arrays), width, *tail), fill, dtype=np.float32 if fill is not False else bool)
-        for i, a in enumerate(arrays):
-            out[i, : len(a)] = a
-        return out
-
-    tmp = partial_path(path)
-    np.savez(tmp, scores=pad(played["scores"], np.nan), lengths=lengths, labels=played["labels"],
-             toas=played["toas"], fps=played["fps"], video_ids=np.array(played["video_ids"], dtype=str),
-             fixations=pad(played["fixations"], np.nan, (2,)), gt_fixations=pad(played["gt_fixations"], np.nan, (2,)),
-             gt_fixation_mask=pad(played["gt_fixation_mask"], False),
-             **({"risk": pad(played["risk"], np.inf)} if all(r is not None for r in played["risk"]) else {}),
-             **{key: np.asarray(played[key], np.int64) for key in EVENT_KEYS if _recorded(played.get(key))})
-    tmp.replace(path)

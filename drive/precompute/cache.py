@@ -20,11 +20,12 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from ..data import DataConfig, open_split
 from ..env import EnvConfig, make_observer
 from ..fileio import atomic_write_text, writable_folder_problem
-from ..vision.attention import frames_key
-from . import distributed
-from .preflight import (
+from ..runs import distributed
+from ..runs.distributed import resolve_device
+from ..runs.preflight import (
     PreflightError,
     autocast_problems,
     data_problems,
@@ -32,9 +33,10 @@ from .preflight import (
     env_problems,
     saliency_model_problems,
 )
-from .saliency import DataConfig, SaliencyModelConfig, build_model, open_split, resolve_device
+from ..vision.attention import frames_key
+from ..vision.saliency.config import SaliencyModelConfig, build_model
 
-log = logging.getLogger("drive.training.cache")
+log = logging.getLogger("drive.precompute.cache")
 
 
 @dataclass

@@ -31,59 +31,32 @@ from torch.utils.data import DataLoader
 from torch.utils.data.distributed import DistributedSampler
 from tqdm import tqdm
 
-from ..data import open_dataset
-from ..data.synthetic.pipeline import ensure_synthetic
+from ..data import DataConfig, ensure_data, open_split
 from ..evaluation.saliency import fixation_map_from_points, saliency_scores
 from ..fileio import atomic_write_text
+from ..runs import distributed
+from ..runs.checkpoints import CheckpointError, code_version, keep_last, load_checkpoint, save_checkpoint
+from ..runs.distributed import resolve_device
+from ..runs.preflight import (
+    PreflightError,
+    _at_least,
+    _choice,
+    _with_data,
+    autocast_problems,
+    device_problems,
+    saliency_model_problems,
+    world_problems,
+)
+from ..runs.run_folder import claim_run_folder, write_run_record
+from ..runs.workspace import RUN_CONFIG
 from ..seeding import derive_rng, restore_rng_states, rng_states, seed_everything
-from ..vision.saliency import build_saliency_model, kld_cc_loss, load_saliency_checkpoint, mlnet_loss
-from . import distributed
-from .checkpoints import CheckpointError, code_version, keep_last, load_checkpoint, save_checkpoint
-from .preflight import check_saliency
-from .run_folder import claim_run_folder, write_run_record
-from .workspace import RUN_CONFIG
+from ..vision.saliency import kld_cc_loss, load_saliency_checkpoint, mlnet_loss
+from ..vision.saliency.config import SaliencyModelConfig, build_model
 
 log = logging.getLogger("drive.training.saliency")
 
-
-@dataclass
-class DataConfig:
-    """Which dataset to read and how (the ``data`` config group)."""
-
-    root: str = "data/synthetic/small/dada_small"
-    """Dataset root as downloaded or generated."""
-    format: str = "dada_small"
-    train_split: str = "training"
-    val_split: str = "validation"
-    test_split: str | None = "testing"
-    """Scored once at the end with the checkpoint chosen on validation (None: skip)."""
-    frame_interval: int = 5
-    """Keep every n-th source frame (DRIVE: 5, i.e. 6 steps per second at 30 fps)."""
-    transform: str = "none"
-    """"none", "resize" or "letterbox" (DRIVE's 480x640 padding for DADA frames)."""
-    size: list[int] | None = None
-    """(H, W) for resize/letterbox; H and W must be multiples of 8 for the saliency networks."""
-    maps: str = "salmap"
-    """dada_small only: "salmap" or "focus" videos as saliency targets."""
-    data_aug: bool = False
-    """dada_small only: keep repeated list rows as temporal crops (training split only)."""
-    synthetic_preset: str | None = "small"
-    """If ``root`` does not exist, generate this synthetic preset into its parent folder first (None: never). The
-    parent must be absent, empty or hold this preset's generated dataset; anything else is an error."""
-
-
-@dataclass
-class SaliencyModelConfig:
-    """The saliency network (the ``saliency`` config group)."""
-
-    name: str = "light"
-    """"light" (laptop-friendly, the default for synthetic data) or "mlnet" (DRIVE's VGG-16 MLNet)."""
-    options: dict = field(default_factory=dict)
-    """Keyword arguments of the network's constructor (e.g. width, out_channels, prior_init)."""
-    vgg16_weights: str | None = None
-    """mlnet only: a torchvision-format VGG-16 state-dict file on disk to initialise the backbone."""
-    checkpoint: str | None = None
-    """A saliency checkpoint of this codebase to start from (or, for the environment, to use)."""
+SALIENCY_LOSSES = ("kld_cc", "mlnet")
+PRIOR_DIVISORS = ("cells", "reference")
 
 
 @dataclass
@@ -123,38 +96,6 @@ class SaliencyTrainConfig:
     """Run the network's forward passes under bfloat16 autocast (CUDA only; the losses stay float32)."""
     compile: bool = False
     """Train through ``torch.compile`` of the network, falling back to eager with a warning if it fails."""
-
-
-def resolve_device(name: str) -> torch.device:
-    """"auto" (CUDA when available), "cpu" or "cuda[:N]"; under torchrun a bare "cuda" is the process's own GPU."""
-    return distributed.device_for(name)
-
-
-def ensure_data(cfg: DataConfig) -> None:
-    """Generate the synthetic dataset the config points at when it is missing (and a preset is named); never
-    into a folder that holds anything else (see :func:`drive.data.synthetic.pipeline.ensure_synthetic`)."""
-    ensure_synthetic(cfg.root, cfg.synthetic_preset)
-
-
-def open_split(cfg: DataConfig, split: str, train: bool = False, maps: bool = True):
-    """The split's dataset; ``maps=False`` leaves the attention maps unread (``Clip.saliency`` None), for the
-    consumers that never look at them (the RL environment reads frames and fixations only)."""
-    options = {}
-    if cfg.format == "dada_small":
-        options = {"saliency": cfg.maps if maps else None, "data_aug": cfg.data_aug and train}
-    return open_dataset(cfg.root, cfg.format, split, frame_interval=cfg.frame_interval,
-                        transform=cfg.transform if cfg.transform != "none" else None, size=cfg.size, **options)
-
-
-def build_model(cfg: SaliencyModelConfig) -> torch.nn.Module:
-    """The configured network: from a checkpoint of this codebase, from VGG-16 weights, or freshly initialised."""
-    if cfg.checkpoint:
-        return load_saliency_checkpoint(cfg.checkpoint)
-    if cfg.name == "mlnet" and cfg.vgg16_weights:
-        from ..vision.saliency import MLNet
-
-        return MLNet.from_vgg16(cfg.vgg16_weights, **cfg.options)
-    return build_saliency_model(cfg.name, **cfg.options)
 
 
 def clip_targets(clip, out_size: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor, np.ndarray]:
@@ -485,3 +426,54 @@ def _step(cfg: SaliencyTrainConfig, model, net, optimizer, batches, total: int, 
     optimizer.step()
     return value
 
+
+def check_saliency(cfg, prepare=None, world_size: int = 1) -> None:
+    """Raise :class:`PreflightError` listing every problem of a ``drive-train-saliency`` config and its data
+    (``world_size``: the number of torchrun processes the run is split over)."""
+    problems = device_problems(cfg.device)
+    problems += autocast_problems("autocast_bf16", cfg.autocast_bf16, cfg.device)
+    _choice(problems, "loss", cfg.loss, SALIENCY_LOSSES)
+    _choice(problems, "prior_divisor", cfg.prior_divisor, PRIOR_DIVISORS)
+    for key in ("epochs", "batch_frames", "keep_checkpoints"):
+        _at_least(problems, key, getattr(cfg, key))
+    _at_least(problems, "num_workers", cfg.num_workers, 0)
+    _at_least(problems, "clips_per_step", cfg.clips_per_step)
+    problems += saliency_model_problems(cfg.saliency)
+    if world_size > 1:
+        problems += world_problems(world_size, "clips_per_step", cfg.clips_per_step or world_size, None, "")
+        if cfg.saliency.options.get("norm") == "batch":
+            problems.append("saliency.options.norm=batch: BatchNorm's statistics would be each process's own under "
+                            "torchrun; use norm=group (the default)")
+    data, before = cfg.data, len(problems)
+    _with_data(problems, data, prepare, {"train": data.train_split, "validation": data.val_split,
+                                         "test": data.test_split})
+    if world_size > 1 and len(problems) == before and Path(data.root).exists():  # the splits read
+        clips = len(open_split(data, data.train_split, train=True))
+        clips = min(clips, cfg.max_train_clips or clips)
+        problems += world_problems(world_size, "clips_per_step", None, clips, "max_train_clips or the split")
+    if problems:
+        raise PreflightError(problems)
+
+
+@dataclass
+class SaliencyStage:
+    """Pretraining of the saliency network when ``saliency.checkpoint`` is not given."""
+
+    epochs: int = 2
+    max_clips: int | None = None
+    loss: str = "kld_cc"
+
+
+def saliency_model(cfg, run_dir: Path, device):
+    """The configured saliency checkpoint (``cfg.saliency``), or a network pretrained now on the training data's
+    maps (``cfg.data``, the ``cfg.pretrain`` stage, ``cfg.seed``) into ``run_dir/saliency`` (continued with
+    ``cfg.resume``): the first stage of ``drive-train`` and ``drive-features``."""
+    if cfg.saliency.checkpoint:
+        return build_model(cfg.saliency).to(device)
+    stage = SaliencyTrainConfig(data=cfg.data, saliency=cfg.saliency, seed=cfg.seed, device=str(device),
+                                epochs=cfg.pretrain.epochs, loss=cfg.pretrain.loss,
+                                max_train_clips=cfg.pretrain.max_clips, max_val_clips=cfg.pretrain.max_clips)
+    stage.data = DataConfig(**{**asdict(cfg.data), "test_split": None})
+    summary = train_saliency(stage, run_dir / "saliency", resume=bool(cfg.resume), preflight=False)
+    log.info("saliency network pretrained: val CC %.3f", summary["best"]["val"]["cc"])
+    return build_model(SaliencyModelConfig(checkpoint=summary["best_checkpoint"])).to(device)
