@@ -12,8 +12,8 @@ from drive.runs.preflight import PreflightError
 from drive.training.env_learner import resume_config
 from drive.training.registry import check_train, train
 
+from ..torchrun import torchrun
 from .test_rl_training import config
-from .torchrun import torchrun
 
 
 def test_two_processes_keep_identical_agents_and_write_once(tiny_root, tiny_saliency, tmp_path):

@@ -4,12 +4,12 @@ other processes waiting for ever."""
 import subprocess
 import time
 
-from .torchrun import ROOT, torchrun_command, torchrun_env
+from ..torchrun import ROOT, torchrun_command, torchrun_env
 
 
 def test_a_hung_rank_ends_the_job_naming_it():
     started = time.monotonic()
-    done = subprocess.run(torchrun_command("tests.training.stall", []), env={**torchrun_env(),
+    done = subprocess.run(torchrun_command("tests.runs.stall", []), env={**torchrun_env(),
                           "DRIVE_DIST_TIMEOUT": "2"}, cwd=ROOT, capture_output=True, text=True, timeout=100)
     assert done.returncode != 0 and time.monotonic() - started < 90
     assert ("error: rank 0 of 2: a collective operation waited 2 s (DRIVE_DIST_TIMEOUT) for the other processes; "

@@ -15,7 +15,7 @@ from drive.pretraining.saliency import SaliencyModelConfig, build_model
 from drive.runs.preflight import PreflightError
 from drive.vision.attention import frames_key
 
-from .torchrun import ROOT, torchrun, torchrun_env
+from ..torchrun import ROOT, torchrun, torchrun_env
 
 
 def config(root, checkpoint, directory, **overrides) -> CacheBuildConfig:

@@ -15,7 +15,7 @@ from drive.pretraining.saliency import SaliencyTrainConfig, train_saliency
 from drive.runs.preflight import PreflightError
 from drive.runs.run_folder import claim_run_folder, folder_kind, occupants
 
-from .torchrun import ROOT, torchrun_env
+from ..torchrun import ROOT, torchrun_env
 
 
 def saliency_config(root) -> SaliencyTrainConfig:

@@ -14,7 +14,7 @@ from drive.pretraining.saliency import SaliencyTrainConfig, check_saliency, trai
 from drive.runs.checkpoints import load_checkpoint
 from drive.runs.preflight import PreflightError
 
-from .torchrun import ROOT, torchrun, torchrun_command, torchrun_env
+from ..torchrun import ROOT, torchrun, torchrun_command, torchrun_env
 
 EPOCHS = 5
 # Both runs compute the same minibatches with the same shapes on one thread each: the one process accumulates
