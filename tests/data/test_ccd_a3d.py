@@ -212,6 +212,31 @@ def test_ccd_feature_file_with_wrong_arrays(tmp_path, change, message):
     assert_problem(validate(root, "ccd_features"), at(file) + message)
 
 
+@pytest.mark.parametrize("damage", ["truncated", "empty"])
+def test_a_damaged_ccd_feature_file_is_named(tmp_path, damage):
+    root = build_ccd_features(tmp_path / "ccd")
+    file = root / "vgg16_features" / "positive" / "000001.npz"
+    file.write_bytes(file.read_bytes()[:200] if damage == "truncated" else b"")
+    message = at(file) + "unreadable feature file"
+    with pytest.raises(DatasetError, match=message):
+        open_dataset(root, "ccd_features", "training")[0]
+    assert_problem(validate(root, "ccd_features"), message)
+
+
+@pytest.mark.parametrize("boxes", [[30.0, 5.0, 10.0, 20.0, 1.0, 1.0], [5.0, 25.0, 30.0, 10.0, 1.0, 1.0]])
+def test_ccd_detections_with_corners_out_of_order_are_refused(tmp_path, boxes):
+    root = build_ccd_features(tmp_path / "ccd")
+    file = root / "vgg16_features" / "positive" / "000001.npz"
+    arrays = ccd_arrays(100.0, 1)
+    arrays["det"] = arrays["det"].copy()
+    arrays["det"][7, 1] = boxes
+    np.savez(file, **arrays)
+    message = at(file) + r"1 box\(es\) are not \(x1, y1, x2, y2\) with x1 <= x2 and y1 <= y2, e.g. step 7, slot 1"
+    with pytest.raises(DatasetError, match=message):
+        open_dataset(root, "ccd_features", "training")[0]
+    assert_problem(validate(root, "ccd_features"), message)
+
+
 def test_ccd_feature_file_missing_an_array(tmp_path):
     root = build_ccd_features(tmp_path / "ccd")
     file = root / "vgg16_features" / "negative" / "000001.npz"
