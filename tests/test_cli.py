@@ -18,6 +18,11 @@ def test_demo_generates_validates_trains_and_evaluates(tmp_path, capsys):
     meta = json.loads((out / "synth.json").read_text())
     assert meta["summary"]["layouts"]["dad"]["training"] == {"positives": 2, "negatives": 2, "frames": 400,
                                                             "list_rows": None}
+    # a second demo into the same run folder is refused, naming it, and the first run's results stay
+    before = (run / "results.json").read_bytes()
+    assert demo_main(["--preset", "tiny", "--out", str(out), "--run-dir", str(run), "--workers", "1"]) == 2
+    assert f"the run folder {run} is not empty" in capsys.readouterr().err
+    assert (run / "results.json").read_bytes() == before
     assert data_main(["summary", str(out / "dad"), "--split", "testing"]) == 0
     summary = capsys.readouterr().out
     assert "clips              2" in summary and "toa_seconds        [4.5, 4.5, 4.5]" in summary

@@ -16,6 +16,8 @@ from ..data import DataConfig, open_dataset
 from ..data.summary import format_summary, summarize
 from ..data.synthetic.generator import OutputRefused
 from ..data.synthetic.pipeline import load_preset, synthesize
+from ..runs.preflight import PreflightError
+from ..runs.run_folder import claim_run_folder
 from ..seeding import seed_everything
 from ..training.env_learner import TrainConfig
 from ..training.registry import train
@@ -25,7 +27,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="drive-demo", description=__doc__)
     parser.add_argument("--preset", default="small", help="synthetic preset (configs/synth/<preset>.yaml)")
     parser.add_argument("--out", default=None, help="dataset root (default: data/synthetic/<preset>)")
-    parser.add_argument("--run-dir", default=None, help="training run folder (default: outputs/demo/<preset>)")
+    parser.add_argument("--run-dir", default=None,
+                        help="training run folder, absent or empty (default: outputs/demo/<preset>/<time>)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args(argv)
@@ -33,6 +36,12 @@ def main(argv: list[str] | None = None) -> int:
     seed_everything(args.seed)
     cfg = load_preset(args.preset, seed=args.seed)
     out = Path(args.out or f"data/synthetic/{cfg.name}")
+    run_dir = Path(args.run_dir or f"outputs/demo/{cfg.name}/{time.strftime('%Y-%m-%d_%H-%M-%S')}")
+    try:  # before any compute: the run folder must be absent or empty
+        claim_run_folder(run_dir, "agent", hand_over=True)
+    except PreflightError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     try:
         if synthesize(cfg, out, workers=args.workers):
             return 1
@@ -45,10 +54,13 @@ def main(argv: list[str] | None = None) -> int:
     for split in cfg.dada_small.splits:
         dataset = open_dataset(out / "dada_small", "dada_small", split, frame_interval=5)
         print(format_summary(f"dada_small/{split} (as read, every 5 frames)", summarize(dataset)))
-    run_dir = Path(args.run_dir or f"outputs/demo/{cfg.name}")
     train_cfg = TrainConfig(data=DataConfig(root=str(out / "dada_small"), synthetic_preset=None), seed=args.seed)
     print(f"training DRIVE's agent ({train_cfg.agent.variant}) for {train_cfg.train.epochs} epochs in {run_dir}")
-    train(train_cfg, run_dir)
+    try:
+        train(train_cfg, run_dir)
+    except PreflightError as err:  # e.g. --run-dir naming a folder that holds another run
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     print((run_dir / "results.md").read_text())
     print(f"done in {time.perf_counter() - started:.0f} s; results in {run_dir / 'results.json'}")
     return 0
