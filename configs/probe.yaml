@@ -17,6 +17,7 @@ resume: null
 probe:
   features: bottom_up    # bottom_up | top_down_gt (privileged) | kinematics (synthetic, perfect perception)
   labels: earliness      # earliness (the agent's weighted loss) | onset (positive from the hazard onset on)
+  post_accident_loss: true  # false: positives' frames at or after the accident leave the earliness loss
   hidden_size: 64
   lr: 1.0e-3
   batch_clips: 16

@@ -19,6 +19,7 @@ target_update_interval: 1
 weight_decay: 1.0e-5
 latent_lambda: 1.0e-4
 beta_accident: 1.0
+post_accident_loss: true  # false: positives' frames at or after the accident leave the anticipation loss
 beta_fixation: 10.0
 actor_rl_gradient: true   # false: the reference's detached actor loss (B2)
 use_fixation: true        # false: no_fixation (drop the env's fixation reward too)

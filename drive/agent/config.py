@@ -50,6 +50,9 @@ class AgentConfig:
     latent_lambda: float = 1e-4
     """L2 on the RAE latent."""
     beta_accident: float = 1.0
+    post_accident_loss: bool = True
+    """Keep positives' frames at or after the accident in the anticipation loss (the paper's, at full weight);
+    False leaves them out (see :func:`drive.agent.losses.anticipation_loss`). The fixation loss keeps them."""
     beta_fixation: float = 10.0
     actor_rl_gradient: bool = True
     """False reproduces the reference, whose SAC actor loss is detached (B2): the policies then learn only from

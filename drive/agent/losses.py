@@ -34,14 +34,19 @@ def temperature_loss(log_alpha: torch.Tensor, log_prob: torch.Tensor, target_ent
 
 
 def anticipation_loss(score: torch.Tensor, label: torch.Tensor, time: torch.Tensor, toa: torch.Tensor,
-                      eps: float = 1e-6) -> torch.Tensor:
+                      eps: float = 1e-6, post_accident: bool = True) -> torch.Tensor:
     """Exponentially weighted anticipation cross-entropy (the reference's ``exp_loss``), mean over the batch.
 
     Positives: -w log p with w = exp(-max(0, toa - t - 1)), full weight from 1 s before the accident on (the
     reference's shift); negatives: -log(1 - p). Example: toa 4.5 s, t 2 s -> w = exp(-1.5) = 0.223.
-    Rows with an unknown label (-1) are ignored; the loss is 0 when none is known.
+    Rows with an unknown label (-1) are ignored; the loss is 0 when none is known. ``post_accident`` False leaves
+    out a positive's rows at or after its accident (t >= toa): the paper keeps them at full weight, which
+    rewards a score that only rises with time once accidents fall at different points of their clips
+    (``scripts/clock_artefact.py``).
     """
     known = label >= 0
+    if not post_accident:
+        known = known & ~((label == 1) & (time >= toa))
     if not known.any():
         return score.sum() * 0.0
     positive = label == 1

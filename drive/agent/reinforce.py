@@ -88,7 +88,8 @@ class ReinforceAgent(nn.Module):
             keep = live.flatten()
             label = torch.where(keep, ep["label"].flatten(), -1)  # the loss ignores label -1: padding
             accident = losses.anticipation_loss((mean[..., 0].flatten() + 1) / 2, label,
-                                                ep["time"].flatten().float(), ep["toa"].flatten().float())
+                                                ep["time"].flatten().float(), ep["toa"].flatten().float(),
+                                                post_accident=cfg.post_accident_loss)
             total = total + cfg.beta_accident * accident
             logs["loss/accident"] = accident.item()
             if cfg.use_fixation:

@@ -238,7 +238,8 @@ class SACAgent(nn.Module):
             logs["loss/actor"] = rl.item()
         if cfg.layout == "drive" and "label" in batch:
             score = (mean[:, 0] + 1) / 2  # the accident head's deterministic score
-            accident = losses.anticipation_loss(score, batch["label"], batch["time"], batch["toa"])
+            accident = losses.anticipation_loss(score, batch["label"], batch["time"], batch["toa"],
+                                                post_accident=cfg.post_accident_loss)
             total = total + cfg.beta_accident * accident
             logs["loss/accident"] = accident.item()
             if cfg.use_fixation:

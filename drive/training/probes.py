@@ -56,6 +56,9 @@ class ProbeSettings:
     """What the probe reads per step: "bottom_up", "top_down_gt" (privileged) or "kinematics" (synthetic only)."""
     labels: str = "earliness"
     """"earliness" (the agent's weighted anticipation loss) or "onset" (positive from the hazard onset on)."""
+    post_accident_loss: bool = True
+    """labels=earliness: keep positives' frames at or after the accident in the loss (as the agent's
+    ``agent.post_accident_loss``; False leaves them out)."""
     hidden_size: int = 64
     lr: float = 1e-3
     weight_decay: float = 0.0
@@ -271,7 +274,8 @@ class ProbeWorkspace(Workspace):
             return nn.functional.binary_cross_entropy(scores.clamp(1e-6, 1 - 1e-6), target)
         fps = torch.as_tensor(data.fps[pick], dtype=torch.float32, device=scores.device)
         toa = torch.as_tensor(np.maximum(data.toas[pick], 0), dtype=torch.float32, device=scores.device) / fps
-        return anticipation_loss(scores, label, steps.to(scores.device) / fps, toa)
+        return anticipation_loss(scores, label, steps.to(scores.device) / fps, toa,
+                                 post_accident=self.cfg.probe.post_accident_loss)
 
     @torch.no_grad()
     def score(self, split: str) -> tuple[dict, dict]:

@@ -36,6 +36,21 @@ def batch(n: int = B, seed: int = 0) -> dict[str, torch.Tensor]:
     }
 
 
+def test_the_agent_passes_its_post_accident_switch_to_the_anticipation_loss(monkeypatch):
+    seen = []
+    loss = L.anticipation_loss
+
+    def record(*args, **kwargs):
+        seen.append(kwargs.get("post_accident", True))
+        return loss(*args, **kwargs)
+
+    monkeypatch.setattr(L, "anticipation_loss", record)
+    for switch in (True, False):
+        sac = agent(post_accident_loss=switch, actor_update_interval=1)
+        sac.update(batch())
+    assert seen == [True, False]
+
+
 def test_shapes_of_every_head():
     x = torch.rand(B, D)
     encoder = StateEncoder(D, 64)
@@ -85,6 +100,14 @@ def test_loss_values_by_hand():
     neg = L.anticipation_loss(torch.tensor([0.2]), torch.tensor([0]), torch.tensor([2.0]), torch.tensor([-1.0]))
     assert neg.item() == pytest.approx(-math.log(0.8 + 1e-6), rel=1e-5)
     assert L.anticipation_loss(p, torch.tensor([-1]), torch.zeros(1), torch.zeros(1)).item() == 0.0
+    # without post-accident frames: a positive's rows at t >= toa (here t 4.5 and 5, toa 4.5) are left out, so the
+    # mean runs over the t 2 positive row and the negative only; the paper's loss averages all four
+    scores, labels = torch.tensor([0.5, 0.9, 0.9, 0.2]), torch.tensor([1, 1, 1, 0])
+    times, toas = torch.tensor([2.0, 4.5, 5.0, 5.0]), torch.tensor([4.5, 4.5, 4.5, -1.0])
+    kept = (math.exp(-1.5) * -math.log(0.5 + 1e-6) - math.log(0.8 + 1e-6)) / 2
+    assert L.anticipation_loss(scores, labels, times, toas, post_accident=False).item() == pytest.approx(kept, rel=1e-5)
+    paper = (math.exp(-1.5) * -math.log(0.5 + 1e-6) - 2 * math.log(0.9 + 1e-6) - math.log(0.8 + 1e-6)) / 4
+    assert L.anticipation_loss(scores, labels, times, toas).item() == pytest.approx(paper, rel=1e-5)
     # no valid fixation: 0, not NaN (B27); a valid one: ((0.5 - -0.5)/2)^2 + 0 = 0.25
     assert L.fixation_loss(torch.zeros(2, 2), torch.ones(2, 2), torch.zeros(2, dtype=torch.bool)).item() == 0.0
     fix = L.fixation_loss(torch.tensor([[0.5, 0.0]]), torch.tensor([[-0.5, 0.0]]), torch.tensor([True]))
