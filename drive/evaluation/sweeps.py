@@ -48,6 +48,7 @@ import numpy as np
 from scipy import stats
 
 from .protocols.common import _R80, _first_alarm, _prepare, _reference_curve, fpr_suffix
+from .protocols.corrected import scored_frames
 from .protocols.drive2021 import _DRIVE_THRESHOLDS, _drive_pr_from_counts
 
 VIDEOS = ("shared", "per_seed")
@@ -213,13 +214,16 @@ class RunTables:
         protocol: ``"corrected"`` or ``"drive2021"``.
         seed: the training seed of the run (pairs runs in :func:`paired_bootstrap`), None when unknown.
         fpr: the false-alarm rate of ``tta_fpr*`` (``corrected``).
+        negatives: ``corrected``'s negative windows, "whole" (the default) or "matched" (fixed on the whole test
+            set: a resample reweights the videos with their windows).
     """
 
-    def __init__(self, dump: Mapping, protocol: str = "corrected", seed: int | None = None, fpr: float = 0.1) -> None:
+    def __init__(self, dump: Mapping, protocol: str = "corrected", seed: int | None = None, fpr: float = 0.1,
+                 negatives: str = "whole") -> None:
         if protocol not in ("corrected", "drive2021"):
             raise ValueError(f"resampled metrics exist for 'corrected' and 'drive2021', not {protocol!r}")
         clips = _prepare(dump["scores"], dump["labels"], dump["toas"], dump["fps"])
-        self.protocol, self.seed, self.fpr = protocol, seed, float(fpr)
+        self.protocol, self.seed, self.fpr, self.negatives = protocol, seed, float(fpr), negatives
         self.labels = clips.labels
         ids = dump.get("video_ids")
         self.video_ids = tuple(str(v) for v in (range(clips.n) if ids is None else ids))
@@ -272,7 +276,7 @@ class RunTables:
     # ----------------------------------------------------------------------------------------------------------
 
     def _build_corrected(self, clips) -> None:
-        scored = [s[:t] if y == 1 else s for s, y, t in zip(clips.scores, clips.labels, clips.toas, strict=True)]
+        scored = scored_frames(clips, self.negatives)
         video = np.array([float(e.max()) if e.size else 0.0 for e in scored])
         self._ranks = _Ranks(video, clips.positive)
         running = [np.maximum.accumulate(scored[i]) for i in self._pos if scored[i].size]

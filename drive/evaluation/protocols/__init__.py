@@ -47,6 +47,7 @@ NaN). Keys (which protocol reports which is in each protocol's definition):
 ``ap``                    average precision (its definition depends on the protocol)
 ``auc_video``             ROC AUC over videos
 ``auc_frame``             ROC AUC over frames, each frame labelled with its video's label
+``auc_clock``             ROC AUC over videos of the clip-blind step-mean of the scores (``corrected``)
 ``mtta``                  mean time to accident, seconds
 ``tta_r80``               time to accident at 80% recall, seconds
 ``tta_fpr10``             mean lead time at a 10% false-alarm rate over negative clips, seconds (``corrected``;
@@ -87,7 +88,7 @@ from . import drive2021 as _drive2021_module
 from . import dsa2016 as _dsa2016_module
 from . import ustring2020 as _ustring2020_module
 from .common import _COUNT_KEYS, Metrics, _Clips, _prepare, _resolve_options, fpr_suffix
-from .corrected import _corrected
+from .corrected import _corrected, fixed_windows
 from .drive2021 import _drive2021
 from .dsa2016 import _dsa2016
 from .ustring2020 import _ustring2020
@@ -174,6 +175,8 @@ def evaluate(
         raise ValueError(f"seed must be an integer, got {seed!r}")
     opts = _resolve_options(protocol, options)
     data = _prepare(scores, labels, toas, fps, fixations, gt_fixations, gt_fixation_mask)
+    if protocol == "corrected" and opts["negatives"] == "matched":
+        data = fixed_windows(data)  # a resample keeps each video's window
     point = _IMPLS[protocol](data, opts)
     result: Metrics = {"protocol": protocol, "n_videos": data.n, "n_positives": int(data.positive.sum()), **point}
     if bootstrap > 0:

@@ -33,6 +33,7 @@ class _Clips:
     fixations: tuple[np.ndarray, ...] | None = None  # (T_i, 2) each
     gt_fixations: tuple[np.ndarray, ...] | None = None  # (T_i, 2) each
     gt_mask: tuple[np.ndarray, ...] | None = None  # (T_i,) bool each
+    ends: np.ndarray | None = None  # (N,) int64: ``corrected``'s matched windows, once fixed on the whole set
 
     @property
     def n(self) -> int:
@@ -60,6 +61,7 @@ class _Clips:
             fixations=pick(self.fixations),
             gt_fixations=pick(self.gt_fixations),
             gt_mask=pick(self.gt_mask),
+            ends=None if self.ends is None else self.ends[idx],
         )
 
 
@@ -212,6 +214,8 @@ def _resolve_options(protocol: str, options: dict[str, Any]) -> dict[str, Any]:
         ts = opts["total_seconds"]
         if isinstance(ts, bool) or not isinstance(ts, (int, float)) or not (math.isfinite(ts) and ts > 0):
             raise ValueError(f"total_seconds must be a positive number, got {ts!r}")
+    if "negatives" in opts and opts["negatives"] not in NEGATIVE_WINDOWS:
+        raise ValueError(f"negatives must be one of {', '.join(NEGATIVE_WINDOWS)}, got {opts['negatives']!r}")
     if "fpr" in opts:
         fpr = opts["fpr"]
         if isinstance(fpr, bool) or not isinstance(fpr, (int, float)) or not 0 < fpr < 1:
@@ -331,8 +335,11 @@ def _fixation_distance(data: _Clips, rule: str) -> Metrics:
 
 
 
+#: How ``corrected`` scores a negative clip: all of it, or a window matched to the positives' pre-accident lengths.
+NEGATIVE_WINDOWS = ("whole", "matched")
+
 _OPTIONS: dict[str, dict[str, Any]] = {
-    "corrected": {"fpr": 0.1},
+    "corrected": {"fpr": 0.1, "negatives": "whole"},
     "drive2021": {},
     "ustring2020": {"threshold_step": 0.001, "total_seconds": None},
     "dsa2016": {"n_frames": 90, "total_seconds": 5.0},

@@ -4,6 +4,7 @@ Its definition, word for word, is :data:`DEFINITION` (what ``describe`` returns)
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -13,9 +14,18 @@ from .common import _R80, Metrics, _Clips, _count_at_least, _first_alarm, _fixat
 
 DEFINITION = """Protocol "corrected": anticipation measured on pre-accident frames, lead times in real seconds.
 
-    Frames. A positive is scored on its frames strictly before toa (steps 0 .. toa-1); a negative on all its frames.
-    Nothing after the accident is ever looked at, so an alarm at or after toa is a miss. Clips may have different
-    lengths and rates (per-clip fps). Every video counts; none is dropped.
+    Frames. A positive is scored on its frames strictly before toa (steps 0 .. toa-1). Nothing after the accident
+    is ever looked at, so an alarm at or after toa is a miss. A negative is scored on all its frames
+    (``negatives="whole"``, the default), or on a window of its first frames matched to the positives'
+    pre-accident lengths (``negatives="matched"``): the positives' pre-accident durations d = toa / fps seconds
+    are sorted, the i-th of the N negatives (in order) gets the one at index floor((i + 0.5) / N x P) of the P
+    positives, and is scored on its steps 0 .. w-1 with w = round(d x its fps), at least 1 and at most its
+    length. With matched windows a score that depends only on time sees the same times in both classes, so it
+    earns video AUC 0.5 wherever the accidents fall in their clips; on whole negatives such a score that rises
+    with time gets an AUC below 0.5 as soon as accidents come before the clips' ends (``auc_clock`` below;
+    ``scripts/clock_artefact.py``). The windows are fixed once on the evaluated set: a bootstrap resample keeps
+    each video's own. Clips may have different lengths and rates (per-clip fps). Every video counts; none is
+    dropped.
 
     Video score. The maximum over the scored frames. A positive with toa = 0 has no pre-accident frame: its video
     score is 0 (the lowest possible, tied with any negative scoring 0 everywhere), it can never be detected, and it
@@ -62,20 +72,72 @@ DEFINITION = """Protocol "corrected": anticipation measured on pre-accident fram
 
     Caveat: like every threshold-averaged mTTA, ``mtta`` rewards alarming early at low thresholds (uniform random
     scores get a long one); read it with ``ap`` and ``p_at_r80``, or read ``tta_fpr10``, which fixes the false
-    alarms first. Option: ``fpr`` (default 0.1).
+    alarms first.
+    * ``auc_clock``: ``auc_video`` of the clip-blind clock of these scores, each clip's score at step t replaced by
+      the mean score of every clip that has a step t, on the same scored frames. It is what the scores' shape over
+      time alone earns: near 0.5 when the protocol gives a clock nothing (matched windows), below 0.5 when it
+      penalises one, above when the clips' timing itself tells the classes apart.
+
+    Options: ``fpr`` (default 0.1); ``negatives`` ("whole", the default, or "matched").
     """
+
+
+def matched_windows(labels: np.ndarray, toas: np.ndarray, fps: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """Per clip, the leading steps ``corrected`` scores with ``negatives="matched"`` (see :data:`DEFINITION`): a
+    positive's toa; the i-th negative's matched window w, 1 <= w <= its length."""
+    positive = labels == 1
+    durations = np.sort(toas[positive] / fps[positive])
+    ends = np.where(positive, toas, lengths).astype(np.int64)
+    negatives = np.flatnonzero(~positive)
+    if durations.size and negatives.size:
+        picks = np.minimum(((np.arange(negatives.size) + 0.5) / negatives.size * durations.size).astype(np.int64),
+                           durations.size - 1)
+        windows = np.rint(durations[picks] * fps[negatives]).astype(np.int64)
+        ends[negatives] = np.clip(windows, 1, lengths[negatives])
+    return ends
+
+
+def fixed_windows(data: _Clips) -> _Clips:
+    """``data`` with its matched windows fixed, so that a resample of it keeps each video's own."""
+    return replace(data, ends=matched_windows(data.labels, data.toas, data.fps, data.lengths))
+
+
+def scored_frames(data: _Clips, negatives: str = "whole") -> list[np.ndarray]:
+    """The frames ``corrected`` scores, per clip: a positive's before its accident; a negative's all
+    (``negatives="whole"``) or its matched window (``"matched"``; the windows fixed in ``data`` if they are)."""
+    if negatives == "whole":
+        ends = np.where(data.labels == 1, data.toas, data.lengths)
+    else:
+        ends = data.ends if data.ends is not None else fixed_windows(data).ends
+    return [s[:end] for s, end in zip(data.scores, ends, strict=True)]
+
+
+def _video_scores(scored: list[np.ndarray]) -> np.ndarray:
+    return np.array([float(e.max()) if e.size else 0.0 for e in scored])  # toa = 0: no frame, video score 0
+
+
+def clock_auc(data: _Clips, scored: list[np.ndarray]) -> float:
+    """``auc_video`` of the step-mean clock (each step's mean score over the clips that have it), scored on the
+    frames ``scored`` keeps of each clip."""
+    longest = int(data.lengths.max())
+    total, count = np.zeros(longest), np.zeros(longest)
+    for s in data.scores:
+        total[: s.size] += s
+        count[: s.size] += 1
+    clock = total / count
+    return float(roc_auc_score(data.labels, _video_scores([clock[: e.size] for e in scored])))
 
 
 def _corrected(data: _Clips, opts: dict[str, Any]) -> Metrics:
     pos = data.positive
     n_pos = int(pos.sum())
-    # Scored frames: a positive's frames strictly before toa; a negative's frames, all of them.
-    scored = [s[:t] if y == 1 else s for s, y, t in zip(data.scores, data.labels, data.toas, strict=True)]
-    video = np.array([float(e.max()) if e.size else 0.0 for e in scored])  # toa = 0: no frame, video score 0
+    scored = scored_frames(data, opts["negatives"])
+    video = _video_scores(scored)
 
     out: Metrics = {
         "ap": float(average_precision_score(data.labels, video)),
         "auc_video": float(roc_auc_score(data.labels, video)),
+        "auc_clock": clock_auc(data, scored),
     }
     frame_scores = np.concatenate(scored)
     frame_labels = np.repeat(data.labels, [e.size for e in scored])
