@@ -24,6 +24,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="default: all that apply (the oracle only where the data has its risk signal); one "
                              "named here that cannot apply is an error before anything is played")
     parser.add_argument("--bootstrap", type=int, default=0, help="resamples for 95%% intervals (0: none)")
+    parser.add_argument("--negatives", choices=("whole", "matched"), default="whole",
+                        help="corrected: score each negative on all its frames or on a window matched to the "
+                             "positives' pre-accident lengths")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default=None, help="output folder (default: next to the dump, eval/)")
     parser.add_argument("--overwrite", action="store_true", help="replace the outputs of an earlier drive-eval there")
@@ -66,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {args.dump}: {'; '.join(missing)}, which it does not hold (only synthetic data has them)",
               file=sys.stderr)
         return 2
-    results = evaluate_dump(dump, args.protocols, args.baselines, args.bootstrap, args.seed)
+    results = evaluate_dump(dump, args.protocols, args.baselines, args.bootstrap, args.seed, args.negatives)
     write_report(results, out)
     plots(dump, out)
     print(markdown(results))

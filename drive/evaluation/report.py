@@ -76,8 +76,9 @@ def baseline_scores(name: str, dump: dict, seed: int = 0) -> list[np.ndarray]:
 
 
 def evaluate_dump(dump: dict, protocols: list[str], baselines: list[str] = (), bootstrap: int = 0,
-                  seed: int = 0) -> dict[str, dict[str, dict]]:
-    """{system: {protocol: metrics}} for the dump's scores ("model") and each baseline that applies."""
+                  seed: int = 0, negatives: str = "whole") -> dict[str, dict[str, dict]]:
+    """{system: {protocol: metrics}} for the dump's scores ("model") and each baseline that applies;
+    ``negatives``: how ``corrected`` scores the negative clips ("whole" or "matched")."""
     systems = {"model": dump["scores"]}
     for name in baselines:
         if not applies(name, dump):  # a privileged baseline without its ground truth (real data)
@@ -90,7 +91,9 @@ def evaluate_dump(dump: dict, protocols: list[str], baselines: list[str] = (), b
     for system, scores in systems.items():
         results[system] = {}
         for protocol in protocols:
-            extra = fixation_args if system == "model" else {}
+            extra = dict(fixation_args) if system == "model" else {}
+            if protocol == "corrected":
+                extra["negatives"] = negatives
             results[system][protocol] = evaluate(scores, dump["labels"], dump["toas"], dump["fps"],
                                                  protocol=protocol, bootstrap=bootstrap, seed=seed, **extra)
     return results

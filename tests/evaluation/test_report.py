@@ -98,3 +98,16 @@ def test_a_damaged_dump_is_named(tmp_path, capsys, damage):
     assert eval_main([str(path), "--out", str(tmp_path / "eval")]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"error: {path}: not a readable score dump") and "Traceback" not in err
+
+
+def test_drive_eval_scores_negatives_on_matched_windows_when_asked(tmp_path):
+    save_scores(tmp_path / "test_scores.npz", played())
+    assert eval_main([str(tmp_path / "test_scores.npz"), "--protocols", "corrected", "--baselines", "random",
+                      "--negatives", "matched", "--out", str(tmp_path / "eval")]) == 0
+    results = json.loads((tmp_path / "eval" / "metrics.json").read_text())
+    for system in ("model", "random"):
+        assert results[system]["corrected"]["negatives"] == "matched" and "auc_clock" in results[system]["corrected"]
+    data = played()
+    direct = evaluate(data["scores"], data["labels"], data["toas"], data["fps"], protocol="corrected",
+                      negatives="matched")
+    assert results["model"]["corrected"]["auc_video"] == pytest.approx(direct["auc_video"])

@@ -179,6 +179,8 @@ def evaluate(
         data = fixed_windows(data)  # a resample keeps each video's window
     point = _IMPLS[protocol](data, opts)
     result: Metrics = {"protocol": protocol, "n_videos": data.n, "n_positives": int(data.positive.sum()), **point}
+    if "negatives" in opts:  # corrected: how its negatives were scored, beside the numbers
+        result["negatives"] = opts["negatives"]
     if bootstrap > 0:
         result.update(_bootstrap(protocol, data, opts, point, int(bootstrap), int(seed)))
     return result
