@@ -8,7 +8,7 @@ step). It scores that clock on simulated clips under ``corrected`` as it stands 
 every pre-accident frame of a positive) and under two remedies, side by side:
 
 * ``matched``: each negative scored on its first w steps, w matched to the positives' pre-accident lengths
-  (the i-th negative in order gets the ((i + 0.5) / n)-quantile of those lengths);
+  (``corrected``'s ``negatives="matched"``: the i-th negative in order gets the ((i + 0.5) / n)-quantile);
 * ``no post-accident loss``: the clock that minimises the loss without positives' frames at or after the
   accident, scored as ``corrected`` scores today.
 
@@ -25,6 +25,7 @@ import argparse
 import numpy as np
 
 from drive.evaluation import evaluate
+from drive.evaluation.protocols.corrected import matched_windows as corrected_windows
 
 
 def simulate(clips: int, steps: int, low: float, high: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -56,11 +57,11 @@ def clock(labels: np.ndarray, toas: np.ndarray, steps: int, fps: float, post_acc
 
 
 def matched_windows(labels: np.ndarray, toas: np.ndarray, steps: int) -> np.ndarray:
-    """Per negative, in order: the ((i + 0.5) / n)-quantile of the positives' pre-accident lengths (>= 1 step)."""
-    lengths = np.sort(np.maximum(toas[labels == 1], 1))
-    n = int((labels == 0).sum())
-    picks = np.minimum(((np.arange(n) + 0.5) / n * len(lengths)).astype(int), len(lengths) - 1)
-    return np.minimum(lengths[picks], steps)
+    """Per negative, in order: its window under ``corrected``'s ``negatives="matched"`` (the positives'
+    pre-accident lengths at the negatives' quantiles, at least 1 step, at most the clip)."""
+    fps = np.ones(len(labels))  # one rate for every clip: durations and windows in steps alike
+    ends = corrected_windows(labels, toas, fps, np.full(len(labels), steps))
+    return ends[labels == 0]
 
 
 def video_auc(score: np.ndarray, labels: np.ndarray, toas: np.ndarray, fps: float,

@@ -7,10 +7,14 @@ from __future__ import annotations
 import numpy as np
 
 
+def worst_and_scale(actual, expected) -> tuple[float, float]:
+    """(max |actual - expected|, max |expected|) in float64, shapes equal."""
+    actual, expected = np.asarray(actual, dtype=np.float64), np.asarray(expected, dtype=np.float64)
+    assert actual.shape == expected.shape, (actual.shape, expected.shape)
+    return float(np.abs(actual - expected).max(initial=0.0)), float(np.abs(expected).max(initial=0.0))
+
+
 def assert_close_to_scale(actual, expected, rel: float, what: str = "") -> None:
     """``max |actual - expected| <= rel * max |expected|`` (0 for an all-zero ``expected``), shapes equal."""
-    actual, expected = np.asarray(actual, dtype=np.float64), np.asarray(expected, dtype=np.float64)
-    assert actual.shape == expected.shape, (what, actual.shape, expected.shape)
-    scale = float(np.abs(expected).max(initial=0.0))
-    worst = float(np.abs(actual - expected).max(initial=0.0))
+    worst, scale = worst_and_scale(actual, expected)
     assert worst <= rel * scale, f"{what}: max |difference| {worst:.3g} > {rel:g} x scale {scale:.3g}"

@@ -14,6 +14,7 @@ from drive.pretraining.saliency import SaliencyTrainConfig, check_saliency, trai
 from drive.runs.checkpoints import load_checkpoint
 from drive.runs.preflight import PreflightError
 
+from ..tolerance import worst_and_scale
 from ..torchrun import ROOT, torchrun, torchrun_command, torchrun_env
 
 EPOCHS = 5
@@ -45,9 +46,8 @@ def overrides(root, run) -> list[str]:
 
 def relative_difference(a: torch.Tensor, b: torch.Tensor) -> float:
     """max |a - b| over max |a|: a difference on the tensor's own scale (0 for two zero tensors)."""
-    a, b = a.double(), b.double()
-    scale = float(a.abs().max())
-    return float((a - b).abs().max()) / scale if scale else float((a - b).abs().max())
+    worst, scale = worst_and_scale(b.double().numpy(), a.double().numpy())
+    return worst / scale if scale else worst
 
 
 def max_parameter_difference(a: dict, b: dict) -> float:
