@@ -70,7 +70,7 @@ def video_auc(score: np.ndarray, labels: np.ndarray, toas: np.ndarray, fps: floa
     scores, negative = [], iter(windows if windows is not None else [])
     for label in labels:
         scores.append(score if label == 1 or windows is None else score[: next(negative)])
-    return evaluate(scores, labels, toas, fps, protocol="corrected")["auc_video"]
+    return evaluate(scores, labels, toas, fps, protocol="corrected", negatives="whole")["auc_video"]
 
 
 def main(argv: list[str] | None = None) -> int:

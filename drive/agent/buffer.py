@@ -19,7 +19,15 @@ toa                 (N,)                 float32   accident time in seconds, -1 
 gt_fixation         (N, 2)               float32   ground-truth fixation of the next frame, action coords [-1, 1]
 gt_fixation_mask    (N,)                 bool      whether ``gt_fixation`` is valid
 fixation_scale      (N, 2)               float32   content box / frame (cols/W, rows/H): action units -> frame
+next_time           (N,)                 float32   seconds since the clip's start at s_{t+1}
+episode             (N,)                 int64     which episode (one play of one clip) the row belongs to; -1 unknown
+step                (N,)                 int64     the step t of s_t within its episode; -1 unknown
+prev                (N,)                 int64     the row of the same episode's step t - 1 (-1: none); set by ``add``
 ==================  ===================  ========  ==========================================================
+
+Sequences (:meth:`ReplayBuffer.sample_sequences`) are read through ``episode``, ``step`` and ``prev``, never from
+where rows happen to lie: ``add`` links each row to the row its episode wrote for the step before, and a link is
+followed only while that row still holds the same episode's previous step (an overwritten row ends the sequence).
 
 Fixes relative to the reference ``replay_buffer.py``:
 
@@ -54,7 +62,12 @@ LABEL_DEFAULTS: dict[str, float | int | bool] = {
     "gt_fixation": 0.0,
     "gt_fixation_mask": False,
     "fixation_scale": 1.0,
+    "next_time": 0.0,
+    "episode": -1,
+    "step": -1,
 }
+DERIVED_KEYS = ("prev",)
+"""Fields the buffer fills itself (never given to ``add``)."""
 FINITE_KEYS = ("obs", "action", "reward", "next_obs")
 _META_KEYS = ("capacity", "obs_dim", "action_dim", "hidden_dim", "position", "size")
 
@@ -82,6 +95,10 @@ def _layout(obs_dim: int, action_dim: int, hidden_dim: int) -> dict[str, tuple[t
             "gt_fixation": ((2,), torch.float32),
             "gt_fixation_mask": ((), torch.bool),
             "fixation_scale": ((2,), torch.float32),
+            "next_time": ((), torch.float32),
+            "episode": ((), torch.int64),
+            "step": ((), torch.int64),
+            "prev": ((), torch.int64),
         }
     )
     return layout
@@ -142,6 +159,7 @@ class ReplayBuffer:
         self.generator = generator if generator is not None else _default_generator()
         self.position = 0  # next row to write
         self._size = 0
+        self._last_row: dict[int, int] = {}  # episode -> the row holding its newest step
         logger.info(self.describe())
 
     # ------------------------------------------------------------------ size and memory
@@ -213,14 +231,40 @@ class ReplayBuffer:
             return
         kept = min(n, self.capacity)
         rows = (self.position + (n - kept) + torch.arange(kept, device=self.device)) % self.capacity
+        values["prev"] = self._links(values["episode"], values["step"], rows, n - kept)
         for key, value in values.items():
             self._data[key][rows] = value[n - kept :]
         self.position = (self.position + n) % self.capacity
         self._size = min(self._size + n, self.capacity)
 
+    def _links(self, episode: Tensor, step: Tensor, rows: Tensor, skipped: int) -> Tensor:
+        """``prev`` for B new rows: the row of each one's episode that holds its step t - 1 (-1 where none is
+        known: an unknown episode, the first step, or a predecessor already overwritten)."""
+        prev = torch.full_like(episode, -1)
+        written = [-1] * skipped + rows.tolist()  # the rows the B transitions go to (-1: not kept)
+        pending: dict[int, tuple[int, int]] = {}  # rows this call writes -> (episode, step)
+        for i, (e, t) in enumerate(zip(episode.tolist(), step.tolist(), strict=True)):
+            if e < 0:
+                continue
+            last = self._last_row.get(e)
+            if last is not None and t > 0 and pending.get(last, self._stored(last)) == (e, t - 1):
+                prev[i] = last
+            if written[i] >= 0:
+                self._last_row[e] = written[i]
+                pending[written[i]] = (e, t)
+        if len(self._last_row) > 2 * self.capacity:  # forget episodes whose rows are long gone
+            self._last_row = {e: r for e, r in self._last_row.items() if self._stored(r)[0] == e}
+        return prev
+
+    def _stored(self, row: int) -> tuple[int, int]:
+        """(episode, step) held by ``row`` now ((-1, -1) if it is not filled yet)."""
+        if row >= self._size:
+            return -1, -1
+        return int(self._data["episode"][row]), int(self._data["step"][row])
+
     def _validate(self, batch: Mapping[str, ArrayLike]) -> dict[str, Tensor]:
         """Check keys, convert to the stored dtype/device, check shapes and finiteness."""
-        allowed = set(REQUIRED_KEYS) | set(HIDDEN_KEYS) | set(LABEL_DEFAULTS)
+        allowed = set(REQUIRED_KEYS) | set(HIDDEN_KEYS) | set(LABEL_DEFAULTS)  # DERIVED_KEYS are not given
         unknown = sorted(set(batch) - allowed)
         if unknown:
             raise ValueError(f"unknown replay buffer keys {unknown}; allowed: {sorted(allowed)}")
@@ -231,6 +275,8 @@ class ReplayBuffer:
         n = _batch_length(torch.as_tensor(batch["obs"]))
         values: dict[str, Tensor] = {}
         for key, (shape, dtype) in self.layout.items():
+            if key in DERIVED_KEYS:
+                continue
             value = batch.get(key)
             if value is None:
                 values[key] = torch.full((n, *shape), LABEL_DEFAULTS[key], dtype=dtype, device=self.device)
@@ -258,6 +304,42 @@ class ReplayBuffer:
         gen = self.generator
         rows = torch.randint(0, self._size, (batch_size,), generator=gen, device=gen.device).to(self.device)
         return {key: tensor[rows] for key, tensor in self._data.items()}
+
+    def max_episode(self) -> int:
+        """The highest episode id stored (-1 if none)."""
+        return int(self._data["episode"][: self._size].max()) if self._size else -1
+
+    def sample_sequences(self, count: int, length: int) -> dict[str, Tensor]:
+        """``count`` runs of ``length`` consecutive steps of one episode each, every stored row as likely as any
+        other to end one; an episode's early rows make runs that reach back before its start.
+
+        Returns the stored keys shaped ``(count, length, *row_shape)``, oldest step first, and ``valid``
+        ``(count, length)``: False at positions before the run's first known step (its episode's start, or a row
+        already overwritten), which repeat that first row. The last position is always the sampled row.
+
+        Raises:
+            ValueError: the buffer is empty, ``count < 1`` or ``length < 1``.
+        """
+        if self._size == 0:
+            raise ValueError("cannot sample from an empty replay buffer; add transitions first")
+        if count < 1 or length < 1:
+            raise ValueError(f"count and length must be >= 1, got count={count}, length={length}")
+        gen, data = self.generator, self._data
+        rows = torch.randint(0, self._size, (count,), generator=gen, device=gen.device).to(self.device)
+        chain, valid = [rows], [torch.ones(count, dtype=torch.bool, device=self.device)]
+        for _ in range(length - 1):
+            current, ok = chain[-1], valid[-1]
+            prev = data["prev"][current]
+            linked = ok & (prev >= 0)
+            safe = torch.where(linked, prev, current)
+            linked &= (data["episode"][safe] == data["episode"][current]) & (data["step"][safe] ==
+                                                                               data["step"][current] - 1)
+            chain.append(torch.where(linked, safe, current))
+            valid.append(linked)
+        index = torch.stack(chain[::-1], dim=1)  # (count, length), oldest first
+        batch = {key: tensor[index] for key, tensor in data.items()}
+        batch["valid"] = torch.stack(valid[::-1], dim=1)
+        return batch
 
     # ------------------------------------------------------------------ save / resume
 
@@ -296,6 +378,9 @@ class ReplayBuffer:
         if isinstance(data, Mapping) and "fixation_scale" not in data and "fixation_scale" in self.layout:
             # saved before the field existed: its transitions were scored in the picture's units, i.e. scale 1
             data = {**data, "fixation_scale": torch.ones(size, 2)}
+        if isinstance(data, Mapping) and "episode" not in data:  # saved before sequences: no episode is known
+            data = {**data, "next_time": torch.zeros(size), "episode": torch.full((size,), -1),
+                    "step": torch.full((size,), -1), "prev": torch.full((size,), -1)}
         if not isinstance(data, Mapping) or set(data) != set(self.layout):
             got = sorted(data) if isinstance(data, Mapping) else type(data).__name__
             raise ValueError(f"replay buffer state holds fields {got}, expected {sorted(self.layout)}")
@@ -310,6 +395,11 @@ class ReplayBuffer:
             self._data[key][:size] = data[key].to(self.device)
         self._size, self.position = size, position
         self.generator.set_state(state["generator_state"])
+        self._last_row = {}
+        order = (torch.arange(size) + (position if size == self.capacity else 0)) % self.capacity  # oldest first
+        for row, episode in zip(order.tolist(), self._data["episode"][order.to(self.device)].tolist(), strict=True):
+            if episode >= 0:
+                self._last_row[episode] = row
 
     def _check_state_dims(self, state: Mapping[str, object]) -> None:
         mine = {"capacity": self.capacity, "obs_dim": self.obs_dim, "action_dim": self.action_dim}

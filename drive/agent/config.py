@@ -105,6 +105,30 @@ class AgentConfig:
       are stored, and the deterministic policy's are the ones evaluation sees) and "noisy" for the detached
       actor (``actor_rl_gradient=False``: its critic fits Q(s, a) on the stored actions and shapes the encoder
       the heads read, so it needs some spread of actions around the policy's own)."""
+    critic_encoder_grad: float = 1.0
+    """How much of the critic's TD gradient reaches the shared encoder (sac_rae): 1 the paper's (the TD loss and
+    the RAE loss train it together), 0 none (the RAE loss alone shapes the latent, as in sl, while the critic
+    still reads it), values between scale it."""
+    critic_privileged: bool = False
+    """The critic also reads what the reward depends on and the state does not show, known at training time only
+    (:func:`drive.agent.losses.privileged_inputs`: the clip's label, the time to its accident and the time
+    since the clip's start). Evaluation acts with the heads alone, which never read them."""
+    score_from_rl: bool = True
+    """False takes the accident score out of the SAC actor term: Q reads the sampled score detached and the score
+    head's log-probability leaves the entropy terms, so the score head learns from the anticipation loss alone
+    while RL trains the fixation head, whose actions change what is seen. The score then has no entropy target:
+    the temperature tracks the fixation head's (``target_entropy`` None: -2)."""
+    sequence_length: int = 0
+    """0: updates on single transitions, the recurrent state the stored one (the paper's, one-step truncated
+    BPTT). N > 0: updates on runs of N consecutive steps of one clip, the accident head unrolled over them with
+    the gradient flowing back through its cell (BPTT), ``batch_size // N`` runs per update."""
+    burn_in: int = 0
+    """With ``sequence_length`` > 0: steps before each run that the cell replays without gradient from the stored
+    state of the first of them (R2D2's burn-in), so the state the run starts from is close to what the current
+    weights carry; a run that reaches back to its clip's start starts from the exact zero state."""
+    alpha_per_head: bool = False
+    """One temperature per head (the accident score's and the fixation's), each tuned to its own entropy target
+    (-1 and -2: minus its action dimensions), instead of one for the joint action."""
     collect_noise: float = 0.1
     """Std of the "noisy" collection's Gaussian, in action units ([-1, 1] per dimension; 0.1 = 5% of the
     picture's width for a fixation, well inside the fovea)."""
@@ -120,6 +144,16 @@ class AgentConfig:
             raise ValueError(f"agent collect must be one of {COLLECT_MODES}, got {self.collect!r}")
         if self.collect_noise < 0:
             raise ValueError(f"agent collect_noise must be >= 0, got {self.collect_noise}")
+        if not 0 <= self.critic_encoder_grad <= 1:
+            raise ValueError(f"agent critic_encoder_grad must be in [0, 1], got {self.critic_encoder_grad}")
+        if self.sequence_length < 0 or self.burn_in < 0:
+            raise ValueError(f"agent sequence_length and burn_in must be >= 0, got {self.sequence_length} and "
+                             f"{self.burn_in}")
+        if self.burn_in and not self.sequence_length:
+            raise ValueError("agent burn_in needs sequence_length > 0 (it replays the steps before each run)")
+        if self.sequence_length > self.batch_size:
+            raise ValueError(f"agent sequence_length ({self.sequence_length}) must be <= batch_size "
+                             f"({self.batch_size}): an update samples batch_size // sequence_length runs")
 
 
 def collection_mode(config) -> str:

@@ -33,6 +33,31 @@ def temperature_loss(log_alpha: torch.Tensor, log_prob: torch.Tensor, target_ent
     return -(log_alpha * (log_prob + target_entropy).detach()).mean()
 
 
+PRIVILEGED_DIM = 4
+TTA_SCALE = 5.0
+"""Seconds: times in :func:`privileged_inputs` are divided by this (a DADA clip is 5 s)."""
+
+
+def privileged_inputs(label: torch.Tensor, time: torch.Tensor, toa: torch.Tensor) -> torch.Tensor:
+    """(B, 4) what the reward depends on beyond the state, for a critic at training time: [positive, negative,
+    time to the accident, time since the start]. The times are in seconds / 5, the time to the accident clipped to
+    [-1, 1] and 0 for a clip that is not positive. Example: a positive at t = 1 s with its accident at 3.5 s ->
+    [1, 0, 0.5, 0.2]; a negative at t = 1 s -> [0, 1, 0, 0.2]; an unknown label -> [0, 0, 0, 0.2]."""
+    positive = (label == 1).to(time.dtype)
+    negative = (label == 0).to(time.dtype)
+    to_accident = positive * torch.clamp((toa - time) / TTA_SCALE, -1.0, 1.0)
+    return torch.stack([positive, negative, to_accident, time / TTA_SCALE], dim=1)
+
+
+def scale_gradient(x: torch.Tensor, scale: float) -> torch.Tensor:
+    """``x`` in the forward pass; ``scale`` x its gradient in the backward pass (0: detached, 1: unchanged)."""
+    if scale == 1:
+        return x
+    if scale == 0:
+        return x.detach()
+    return x.detach() + scale * (x - x.detach())
+
+
 def anticipation_loss(score: torch.Tensor, label: torch.Tensor, time: torch.Tensor, toa: torch.Tensor,
                       eps: float = 1e-6, post_accident: bool = True) -> torch.Tensor:
     """Exponentially weighted anticipation cross-entropy (the reference's ``exp_loss``), mean over the batch.

@@ -24,7 +24,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="default: all that apply (the oracle only where the data has its risk signal); one "
                              "named here that cannot apply is an error before anything is played")
     parser.add_argument("--bootstrap", type=int, default=0, help="resamples for 95%% intervals (0: none)")
-    parser.add_argument("--negatives", choices=("whole", "matched"), default="whole",
+    parser.add_argument("--negatives", choices=("matched", "whole"), default="matched",
                         help="corrected: score each negative on all its frames or on a window matched to the "
                              "positives' pre-accident lengths")
     parser.add_argument("--seed", type=int, default=0)

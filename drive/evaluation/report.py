@@ -76,7 +76,7 @@ def baseline_scores(name: str, dump: dict, seed: int = 0) -> list[np.ndarray]:
 
 
 def evaluate_dump(dump: dict, protocols: list[str], baselines: list[str] = (), bootstrap: int = 0,
-                  seed: int = 0, negatives: str = "whole") -> dict[str, dict[str, dict]]:
+                  seed: int = 0, negatives: str = "matched") -> dict[str, dict[str, dict]]:
     """{system: {protocol: metrics}} for the dump's scores ("model") and each baseline that applies;
     ``negatives``: how ``corrected`` scores the negative clips ("whole" or "matched")."""
     systems = {"model": dump["scores"]}

@@ -214,12 +214,12 @@ class RunTables:
         protocol: ``"corrected"`` or ``"drive2021"``.
         seed: the training seed of the run (pairs runs in :func:`paired_bootstrap`), None when unknown.
         fpr: the false-alarm rate of ``tta_fpr*`` (``corrected``).
-        negatives: ``corrected``'s negative windows, "whole" (the default) or "matched" (fixed on the whole test
+        negatives: ``corrected``'s negative windows, "matched" (the default) or "whole" (fixed on the whole test
             set: a resample reweights the videos with their windows).
     """
 
     def __init__(self, dump: Mapping, protocol: str = "corrected", seed: int | None = None, fpr: float = 0.1,
-                 negatives: str = "whole") -> None:
+                 negatives: str = "matched") -> None:
         if protocol not in ("corrected", "drive2021"):
             raise ValueError(f"resampled metrics exist for 'corrected' and 'drive2021', not {protocol!r}")
         clips = _prepare(dump["scores"], dump["labels"], dump["toas"], dump["fps"])

@@ -110,8 +110,6 @@ class RLWorkspace(EnvWorkspace):
     def _restore_loop(self, state: dict) -> None:
         self.env.restore(state["env"])
         hidden = state["hidden"]
-        self.rollout = type(self.rollout)(state["obs"].numpy(), None if hidden is None else
-                                          tuple(h.to(self.agent.device) for h in hidden), {})
         self.transitions = state["transitions"]
         if state["buffer"] is not None:
             self.buffer.load_state_dict(state["buffer"])
@@ -120,6 +118,11 @@ class RLWorkspace(EnvWorkspace):
             log.warning("the checkpoint holds no replay buffer (train.checkpoint_buffer=false): it refills "
                         "through a new warm-up of random actions, so this run will not end with the numbers "
                         "of an uninterrupted one")
+        episode = state.get("episode")  # absent from checkpoints written before sequence replay: new ids
+        episode = episode.numpy() if episode is not None else \
+            self.buffer.max_episode() + 1 + np.arange(self.env.batch_size, dtype=np.int64)
+        self.rollout = type(self.rollout)(state["obs"].numpy(), None if hidden is None else
+                                          tuple(h.to(self.agent.device) for h in hidden), {}, episode)
 
     def train_epoch(self, epoch: int) -> dict:
         cfg, here = self.cfg, self.world
@@ -168,6 +171,7 @@ class RLWorkspace(EnvWorkspace):
         rollout = self.rollout
         return {"env": self.env.snapshot(), "obs": torch.from_numpy(rollout.obs), "transitions": self.transitions,
                 "hidden": None if rollout.hidden is None else tuple(h.cpu() for h in rollout.hidden),
+                "episode": torch.from_numpy(rollout.episode),
                 "buffer": self.buffer.state_dict() if self.cfg.train.checkpoint_buffer else None}
 
     def load_model(self, payload: dict) -> None:
@@ -190,7 +194,7 @@ def sac_steps(cfg, env, agent, buffer, rollout, transitions, steps, warmup, writ
         rewards.append(float(np.mean(info["reward"])))  # the weighted reward the agent learns from
         if not explore and len(buffer) >= batch_size:
             for _ in range(cfg.agent.updates_per_step):
-                logs = agent.update(buffer.sample(batch_size))
+                logs = agent.update(replay_batch(buffer, cfg.agent, batch_size))
                 check_finite(logs, agent.updates)
                 if after_update is not None:
                     after_update()
@@ -202,6 +206,15 @@ def sac_steps(cfg, env, agent, buffer, rollout, transitions, steps, warmup, writ
                     writer.add_scalar(key, value, agent.updates)
                 writer.add_scalar("train/reward", rewards[-1], agent.updates)
     return rollout, transitions, float(np.mean(rewards))
+
+
+def replay_batch(buffer, agent_cfg, batch_size: int) -> dict:
+    """What one update reads: ``batch_size`` transitions, or with ``agent.sequence_length`` N > 0
+    ``batch_size // N`` runs of ``burn_in + N`` consecutive steps."""
+    length = agent_cfg.sequence_length
+    if length <= 0:
+        return buffer.sample(batch_size)
+    return buffer.sample_sequences(max(1, batch_size // length), agent_cfg.burn_in + length)
 
 
 def _reinforce_epoch(cfg, env, agent, dataset, writer) -> float:

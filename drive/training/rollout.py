@@ -33,16 +33,27 @@ from ..runs.workspace import NonFiniteError
 
 @dataclass
 class Rollout:
-    """Where each env slot stands: its current observation and the policy's recurrent state."""
+    """Where each env slot stands: its current observation, the policy's recurrent state and which episode it
+    plays (an id, new for every clip a slot starts: the replay buffer links each episode's steps by it)."""
 
     obs: np.ndarray  # (B, D)
     hidden: tuple[torch.Tensor, torch.Tensor] | None
     info: dict
+    episode: np.ndarray | None = None  # (B,) int64; None: new ids from the first step on
 
 
 def start(env: BatchDashCamEnv, agent, seed: int | None = None) -> Rollout:
     obs, info = env.reset(seed=seed)
-    return Rollout(obs, agent.initial_hidden(env.batch_size), info)
+    return Rollout(obs, agent.initial_hidden(env.batch_size), info, np.arange(env.batch_size, dtype=np.int64))
+
+
+def next_episodes(episode: np.ndarray, done: np.ndarray) -> np.ndarray:
+    """The slots' episode ids after a step: a new id, above every id so far, for each slot whose clip ended.
+    Example: ids [0, 1, 2, 3], slots 1 and 3 done -> [0, 4, 2, 5]."""
+    episode = episode.copy()
+    ended = np.flatnonzero(done)
+    episode[ended] = episode.max() + 1 + np.arange(len(ended))
+    return episode
 
 
 def stored_flags(terminated: np.ndarray, truncated: np.ndarray, clip_end: str) -> tuple[np.ndarray, np.ndarray]:
@@ -91,6 +102,10 @@ def collect_step(env: BatchDashCamEnv, agent, buffer: ReplayBuffer, rollout: Rol
         raise NonFiniteError(f"non-finite reward {reward.tolist()} from clips {info['video_id']} at steps "
                              f"{info['step'].tolist()}")
     done = terminated | truncated
+    episode = rollout.episode if rollout.episode is not None else np.arange(env.batch_size, dtype=np.int64)
+    # s_{t+1}'s time within the clip (at a clip's end the stored next state is the last state itself)
+    step_seconds = np.array([1.0 / float(e.clip.fps) for e in env.episodes], np.float32)
+    next_time = np.where(done, info["time"], info["time"] + step_seconds).astype(np.float32)
     final_obs = np.where(info["_final_obs"][:, None], info["final_obs"], next_obs)
     stored_terminated, stored_truncated = stored_flags(terminated, truncated,
                                                        getattr(config, "clip_end", "bootstrap"))
@@ -100,6 +115,7 @@ def collect_step(env: BatchDashCamEnv, agent, buffer: ReplayBuffer, rollout: Rol
         "time": info["time"], "label": info["label"], "toa": info["toa_time"],
         "gt_fixation": info["gt_fixation_action"], "gt_fixation_mask": info["gt_fixation_mask"],
         "fixation_scale": info["fixation_scale"],
+        "next_time": next_time, "episode": episode, "step": info["step"],
     }
     if seen is not None:
         transition["hidden_h"], transition["hidden_c"] = seen
@@ -109,4 +125,4 @@ def collect_step(env: BatchDashCamEnv, agent, buffer: ReplayBuffer, rollout: Rol
     if new_hidden is not None and done.any():  # new clips start from a zero recurrent state
         keep = torch.as_tensor(~done, device=new_hidden[0].device, dtype=new_hidden[0].dtype)[:, None]
         new_hidden = (new_hidden[0] * keep, new_hidden[1] * keep)
-    return Rollout(next_obs, new_hidden, info), info
+    return Rollout(next_obs, new_hidden, info, next_episodes(episode, done)), info

@@ -111,6 +111,10 @@ def test_sample_shapes_dtypes_and_device():
         "gt_fixation": ((32, 2), torch.float32),
         "gt_fixation_mask": ((32,), torch.bool),
         "fixation_scale": ((32, 2), torch.float32),
+        "next_time": ((32,), torch.float32),
+        "episode": ((32,), torch.int64),
+        "step": ((32,), torch.int64),
+        "prev": ((32,), torch.int64),
     }
     assert set(batch) == set(expected) == set(buf.keys)
     for key, (shape, dtype) in expected.items():
@@ -183,9 +187,10 @@ def test_nbytes_equals_the_allocated_bytes(hidden_dim):
 def test_describe_and_single_log_line(caplog):
     with caplog.at_level(logging.INFO, logger="drive.agent"):
         buf = ReplayBuffer(1000, 128, 3, hidden_dim=64)
-    # 2*128 + 3 + 1 + 2*64 + time + toa + 2 fixation + 2 fixation scale = 394 float32, + int64 label + 3 bools
-    assert buf.row_nbytes == 1587
-    assert buf.describe() == "replay buffer: 1,000 transitions x 396.75 float32 = 1.5 MiB on cpu"
+    # 2*128 + 3 + 1 + 2*64 + time + toa + 2 fixation + 2 fixation scale + next time = 395 float32,
+    # + int64 label, episode, step, prev + 3 bools
+    assert buf.row_nbytes == 395 * 4 + 4 * 8 + 3
+    assert buf.describe() == "replay buffer: 1,000 transitions x 403.75 float32 = 1.5 MiB on cpu"
     records = [r for r in caplog.records if r.name == "drive.agent"]
     assert [r.getMessage() for r in records] == [buf.describe()]
 

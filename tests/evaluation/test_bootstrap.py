@@ -67,11 +67,11 @@ def test_resampled_metrics_equal_the_protocols_on_the_resample():
         if trial % 4 == 0:  # many zero scores: thresholds only above 0
             dump["scores"] = [s * (i % 2) for i, s in enumerate(dump["scores"])]
         fpr = float(rng.choice([0.1, 0.3]))
-        corrected = RunTables(dump, "corrected", fpr=fpr)
+        corrected = RunTables(dump, "corrected", fpr=fpr, negatives="whole")
         short = [min(a, len(s) - 1) if a >= 0 else -1 for a, s in zip(dump["toas"], dump["scores"], strict=True)]
         drive = RunTables({**dump, "toas": np.array(short)}, "drive2021")
         counts = _draw_videos(rng, dump["labels"], (15,))
-        for tables, options in ((corrected, {"fpr": fpr}), (drive, {})):
+        for tables, options in ((corrected, {"fpr": fpr, "negatives": "whole"}), (drive, {})):
             got = tables.metrics(counts)
             full = tables.full()
             args = dump if tables is corrected else {**dump, "toas": np.array(short)}

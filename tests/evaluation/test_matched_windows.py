@@ -24,7 +24,7 @@ def test_a_negative_is_scored_on_its_window_only():
     scores = [np.array([0.6, 0.7, 0.1, 0.1, 0.1]), np.array([0.1, 0.1, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9]),
               np.array([0.8, 0.8, 0.8, 0.1, 0.1, 0.1]), np.array([0.2] * 6 + [0.95] * 4)]
     labels, toas, fps = [1, 0, 1, 0], [2, -1, 3, -1], [2.0, 2.0, 1.0, 2.0]
-    whole = evaluate(scores, labels, toas, fps, protocol="corrected")
+    whole = evaluate(scores, labels, toas, fps, protocol="corrected", negatives="whole")
     matched = evaluate(scores, labels, toas, fps, protocol="corrected", negatives="matched")
     assert whole["auc_video"] == 0.0 and matched["auc_video"] == 1.0
     # clock, the mean over the clips that have each step: 0.425, 0.45, 0.5, 0.325, 0.325, 0.4, then 0.925 (the two
@@ -44,7 +44,7 @@ def test_a_clock_earns_half_on_matched_windows_wherever_the_accidents_fall():
     toas = np.where(labels == 1, rng.integers(5, 28, n), -1)
     clock = np.linspace(0.05, 0.95, steps)
     scores = np.tile(clock, (n, 1))
-    whole = evaluate(scores, labels, toas, 6.0, protocol="corrected")
+    whole = evaluate(scores, labels, toas, 6.0, protocol="corrected", negatives="whole")
     matched = evaluate(scores, labels, toas, 6.0, protocol="corrected", negatives="matched")
     assert whole["auc_video"] < 0.2 and whole["auc_clock"] == whole["auc_video"]
     assert matched["auc_video"] == pytest.approx(0.5, abs=0.02) and matched["auc_clock"] == matched["auc_video"]
@@ -64,7 +64,7 @@ def test_the_sweeps_resample_videos_with_their_windows():
     # the resample materialised with every negative cut to its window on the whole set, scored as whole clips
     ends = matched_windows(labels, toas, np.full(n, 5.0), np.full(n, 20))
     cut = [scores[i][: ends[i]] if labels[i] == 0 else scores[i] for i in picks]
-    direct = evaluate(cut, labels[picks], toas[picks], 5.0, protocol="corrected")
+    direct = evaluate(cut, labels[picks], toas[picks], 5.0, protocol="corrected", negatives="whole")
     got = tables.metrics(counts)
     for key in ("auc_video", "ap", "mtta", "tta_fpr10"):
         assert got[key][0] == pytest.approx(direct[key], abs=1e-9), key

@@ -112,7 +112,7 @@ def test_corrected_dataset_a():
     # p_at_r80: thresholds with recall >= 0.8 all have precision 3/5.
     # tta05: v0 first pre-accident frame >= 0.5 is step 2 -> 1.0 s; v1 no alarm; v2's alarm is after toa (miss).
     # (1.0 + 0 + 0) / 3 = 1/3 s. p05/r05: video scores >= 0.5: v0 (TP), v3 (FP): 1/2 and 1/3.
-    result = evaluate(A, A_LABELS, A_TOAS, A_FPS)  # the default protocol
+    result = evaluate(A, A_LABELS, A_TOAS, A_FPS, negatives="whole")  # the default protocol
     assert result["protocol"] == "corrected"
     check(result, {"ap": Fr(7, 10), "auc_video": Fr(1, 3), "auc_frame": Fr(13, 24)})
     check(result, {"mtta": Fr(7, 9), "tta_r80": 0.9, "p_at_r80": Fr(3, 5)})
@@ -251,7 +251,7 @@ def test_corrected_ragged_toa0():
     # Recall is 1/2 up to 0.55 (v0 never counts), 0 at 0.65. Best TTA at recall 1/2: 0.75 / 2 = 0.375 s -> mtta.
     # Recall never reaches 0.8: tta_r80 = p_at_r80 = 0. tta05: v1 alarms at step 1 -> 0.5 s, /2 positives = 0.25.
     # p05/r05: video scores >= 0.5 are v1 (TP) and v3 (FP): 1/2, 1/2.
-    result = evaluate(B, B_LABELS, B_TOAS, B_FPS, protocol="corrected")
+    result = evaluate(B, B_LABELS, B_TOAS, B_FPS, protocol="corrected", negatives="whole")
     check(result, {"ap": 0.5, "auc_video": 0.25, "auc_frame": Fr(13, 20), "mtta": 0.375})
     check(result, {"tta_r80": 0.0, "p_at_r80": 0.0, "tta05": 0.25, "p05": 0.5, "r05": 0.5})
 
@@ -382,7 +382,7 @@ def test_post_onset_versus_pre_accident():
     # corrected (pre-accident): video scores 0.25, 0.25 | 0.35, 0.45 -> auc_video 0; sklearn AP = 2/4 at the only
     # threshold reaching a positive = 0.5. auc_frame: positive frames 0.15 x3 (0 + 2/2 each), 0.25 x2 (2 + 5/2
     # each) = 12 of 60 = 0.2.
-    fixed = evaluate(*args, protocol="corrected")
+    fixed = evaluate(*args, protocol="corrected", negatives="whole")
     check(fixed, {"ap": 0.5, "auc_video": 0.0, "auc_frame": 0.2})
     # The two numbers: AP 0.955 (drive2021) against 0.5 (corrected).
     assert drive["ap"] - fixed["ap"] > 0.45
@@ -496,8 +496,9 @@ def test_bootstrap_reproducible_by_seed():
 def test_bootstrap_narrows_with_more_videos():
     # 16 copies of the same 24 clips: identical point estimates, intervals about 4x narrower.
     scores, labels, toas = synthetic(24, 3)
-    small = evaluate(scores, labels, toas, 4.0, bootstrap=60, seed=0)
-    big = evaluate(np.tile(scores, (16, 1)), np.tile(labels, 16), np.tile(toas, 16), 4.0, bootstrap=60, seed=0)
+    small = evaluate(scores, labels, toas, 4.0, bootstrap=60, seed=0, negatives="whole")
+    big = evaluate(np.tile(scores, (16, 1)), np.tile(labels, 16), np.tile(toas, 16), 4.0, bootstrap=60, seed=0,
+                   negatives="whole")
     for k in ("ap", "auc_video", "auc_frame", "mtta"):
         assert big[k] == approx(small[k])
         width_small = small[f"{k}_ci_high"] - small[f"{k}_ci_low"]

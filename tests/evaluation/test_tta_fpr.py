@@ -120,7 +120,7 @@ def test_per_clip_rates_and_agreement_with_a_direct_sweep():
         fps = rng.choice([2.0, 3.0, 5.0], n)
         scores = np.round(rng.random((n, t)) * 20) / 20
         for fpr in (0.1, 0.25, 0.5):
-            result = evaluate(scores, labels, toas, fps, fpr=fpr)
+            result = evaluate(scores, labels, toas, fps, fpr=fpr, negatives="whole")
             expected = (0.0, 0.0)
             scored = [s[:a] if y else s for s, y, a in zip(scores, labels, toas, strict=True)]
             for th in np.unique(np.concatenate(scored)):

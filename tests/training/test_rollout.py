@@ -35,6 +35,15 @@ def test_stored_hidden_is_the_one_before_acting_and_resets_with_the_clip():
     assert not data["truncated"].any()
     labels = data["label"].view(length + 2, 2)
     assert set(labels.flatten().tolist()) <= {0, 1}
+    # what sequence replay reads: each slot's episode id (a new one per clip), the step, and s_{t+1}'s time
+    episode, step = data["episode"].view(length + 2, 2), data["step"].view(length + 2, 2)
+    assert episode[:length].tolist() == [[0, 1]] * length and episode[length].tolist() == [2, 3]
+    assert step[:, 0].tolist() == list(range(length)) + [0, 1]
+    fps = float(dataset[0].fps)
+    next_time = data["next_time"].view(length + 2, 2)
+    torch.testing.assert_close(next_time[: length - 1], data["time"].view(length + 2, 2)[: length - 1] + 1 / fps)
+    assert next_time[length - 1].tolist() == data["time"].view(length + 2, 2)[length - 1].tolist()  # clip end
+    assert data["prev"].view(length + 2, 2)[1].tolist() == [0, 1] and data["prev"][length * 2] == -1
 
 
 def test_agent_learns_from_collected_transitions():

@@ -339,7 +339,7 @@ def _fixation_distance(data: _Clips, rule: str) -> Metrics:
 NEGATIVE_WINDOWS = ("whole", "matched")
 
 _OPTIONS: dict[str, dict[str, Any]] = {
-    "corrected": {"fpr": 0.1, "negatives": "whole"},
+    "corrected": {"fpr": 0.1, "negatives": "matched"},
     "drive2021": {},
     "ustring2020": {"threshold_step": 0.001, "total_seconds": None},
     "dsa2016": {"n_frames": 90, "total_seconds": 5.0},

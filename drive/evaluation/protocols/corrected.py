@@ -15,9 +15,10 @@ from .common import _R80, Metrics, _Clips, _count_at_least, _first_alarm, _fixat
 DEFINITION = """Protocol "corrected": anticipation measured on pre-accident frames, lead times in real seconds.
 
     Frames. A positive is scored on its frames strictly before toa (steps 0 .. toa-1). Nothing after the accident
-    is ever looked at, so an alarm at or after toa is a miss. A negative is scored on all its frames
-    (``negatives="whole"``, the default), or on a window of its first frames matched to the positives'
-    pre-accident lengths (``negatives="matched"``): the positives' pre-accident durations d = toa / fps seconds
+    is ever looked at, so an alarm at or after toa is a miss. A negative is scored on a window of its first
+    frames matched to the positives' pre-accident lengths (``negatives="matched"``, the default), or on all its
+    frames (``negatives="whole"``, this protocol's definition before matched windows, kept for comparison): the
+    positives' pre-accident durations d = toa / fps seconds
     are sorted, the i-th of the N negatives (in order) gets the one at index floor((i + 0.5) / N x P) of the P
     positives, and is scored on its steps 0 .. w-1 with w = round(d x its fps), at least 1 and at most its
     length. With matched windows a score that depends only on time sees the same times in both classes, so it
@@ -78,7 +79,7 @@ DEFINITION = """Protocol "corrected": anticipation measured on pre-accident fram
       time alone earns: near 0.5 when the protocol gives a clock nothing (matched windows), below 0.5 when it
       penalises one, above when the clips' timing itself tells the classes apart.
 
-    Options: ``fpr`` (default 0.1); ``negatives`` ("whole", the default, or "matched").
+    Options: ``fpr`` (default 0.1); ``negatives`` ("matched", the default, or "whole").
     """
 
 
@@ -102,7 +103,7 @@ def fixed_windows(data: _Clips) -> _Clips:
     return replace(data, ends=matched_windows(data.labels, data.toas, data.fps, data.lengths))
 
 
-def scored_frames(data: _Clips, negatives: str = "whole") -> list[np.ndarray]:
+def scored_frames(data: _Clips, negatives: str = "matched") -> list[np.ndarray]:
     """The frames ``corrected`` scores, per clip: a positive's before its accident; a negative's all
     (``negatives="whole"``) or its matched window (``"matched"``; the windows fixed in ``data`` if they are)."""
     if negatives == "whole":

@@ -1,0 +1,9 @@
+# @package _global_
+# DRIVE (experiment=drive) with one switch beyond the paper (docs/agent.md, the learning benchmark's rows).
+defaults:
+  - override /agent: sac_rae
+env:
+  fusion: dynamic
+  fixation_supervision: paper
+agent:
+  score_from_rl: false       # the score learnt by the anticipation loss alone; RL trains the fixation
