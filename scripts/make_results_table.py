@@ -1,8 +1,10 @@
 #!/usr/bin/env python
-"""The learning benchmark's report: a sweep of drive-train (configs/bench.yaml) -> docs/results.md and its
-learning-curve figure.
+"""The learning benchmark's report: a sweep of drive-train (configs/learning.yaml) -> docs/results.md and its
+learning-curve figure, with the rows of other sweeps on the same test clips (the GRU probes, the feature
+anticipators) beside it.
 
-    python scripts/make_results_table.py multirun/bench/<stamp> [--speed outputs/benchmarks/speed.json]
+    python scripts/make_results_table.py multirun/learning/sweep \
+        --extra multirun/learning/probes multirun/learning/baselines [--speed outputs/benchmarks/speed.json]
 
 Every run's test score dump (test_scores.npz) is evaluated under the `corrected` and `drive2021` protocols;
 runs are grouped by their overrides without the seed. Each cell is the point estimate (the mean over seeds of
@@ -13,8 +15,10 @@ inside the metric's range. "A beats B" is a paired bootstrap of the difference o
 half-width of those paired intervals over every two configuration rows. The `random` bound is scored with one
 seed per training seed; the oracles (score from the simulator's ground truth) are deterministic, so their
 intervals come from the test videos alone. All runs must share one test split. The learning curves are the
-validation metrics of every epoch, with a percentile band over seeds. With --speed, the drive-bench table is
-included.
+validation metrics of every epoch, with a percentile band over seeds. Every row is compared, paired, with the
+best combination (``experiment=drive_plus``, when the sweep has it) and with DRIVE as the paper defines it; each
+row also shows its clip-blind AUC (``auc_clock``: what its scores' shape over time alone earns, 0.5 when the
+protocol gives a clock nothing) and its minutes per run. With --speed, the drive-bench table is included.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drive.evaluation.protocols import evaluate
 from drive.evaluation.report import BASELINES, DumpError, baseline_scores, load_dump
 from drive.evaluation.sweeps import (
     RunFileError,
@@ -51,17 +56,37 @@ COLUMNS = [  # (protocol, metric, header)
     ("drive2021", "mtta", "mTTA s, misses left out"),
 ]
 HEADLINE = (("auc_video", "video AUC", ""), ("tta_fpr10", "TTA@FPR10", " s"))  # (metric, name, unit)
+CLOCK_BAND = (0.45, 0.55)  # a row's clip-blind AUC outside it: its protocol rewards (or punishes) a clock
 ORACLES = tuple(name for name in BASELINES if name.endswith("oracle"))  # scored where the dump has their truth
 TARGET_HALF_WIDTH = {"auc_video": 0.03, "tta_fpr10": 0.15}
 LABELS = {  # experiment override -> row label, in table order
-    "experiment=drive": "DRIVE: sac_rae, dynamic fusion",
-    "experiment=ablation_no_rae": "sac_mlp (no RAE encoder)",
+    "experiment=drive_plus": "DRIVE+ (the best combination, experiment=drive_plus)",
+    "experiment=drive": "DRIVE (the paper): sac_rae, dynamic fusion",
     "experiment=ablation_sl": "sl (supervised losses only)",
+    "experiment=drive_td_off": "DRIVE, critic's TD loss off the encoder",
+    "experiment=drive_score_sl": "DRIVE, score left to the supervised loss",
+    "experiment=drive_bptt": "DRIVE, sequence replay (burn-in 8, BPTT 8)",
+    "experiment=drive_parity": "DRIVE, heads updated every step (SL's parity)",
+    "experiment=drive_collect": "DRIVE, collection near the evaluated states (noisy)",
+    "experiment=drive_privileged": "DRIVE, critic reads label and time to accident",
+    "experiment=drive_alpha_heads": "DRIVE, one temperature per head",
+    "experiment=ablation_no_rae": "sac_mlp (no RAE encoder)",
     "experiment=ablation_detached_actor": "sac_rae, actor_rl_gradient=false (reference, B2)",
     "experiment=ablation_no_fixation": "sac_rae without fixation loss and reward",
     "experiment=ablation_static_fusion": "sac_rae, static fusion (rho 0.97)",
+    "probe.features=bottom_up": "GRU probe, bottom-up state",
+    "probe.features=top_down_gt": "GRU probe, top-down state at the drivers' fixation (privileged)",
+    "probe.features=kinematics": "GRU probe, kinematics (perfect perception)",
+    "baseline=dsa": "DSA-RNN (features)",
+    "baseline=adalea": "AdaLEA (features)",
+    "baseline=ustring": "UString (features)",
+    "baseline=dsta": "DSTA (features)",
 }
 DRIVE_ROW = "experiment=drive"
+BEST_ROW = "experiment=drive_plus"
+SL_ROW = "experiment=ablation_sl"
+FLOOR_ROW = "probe.features=bottom_up"
+CEILING_ROW = "probe.features=kinematics"
 
 
 def tables(dump: dict, seed: int | None = None) -> dict[str, RunTables]:
@@ -69,9 +94,12 @@ def tables(dump: dict, seed: int | None = None) -> dict[str, RunTables]:
     return {protocol: RunTables(dump, protocol, seed) for protocol in PROTOCOLS}
 
 
-def evaluate_runs(sweep: Path) -> tuple[dict, dict, dict]:
-    """({configuration: {protocol: [RunTables per seed]}}, {configuration: [results.json per seed]}, first dump)."""
-    scored, summaries, reference = {}, {}, None
+def evaluate_runs(sweep: Path, reference: dict | None = None) -> tuple[dict, dict, dict]:
+    """({configuration: {protocol: [RunTables per seed]}}, {configuration: [results.json per seed]}, first dump).
+
+    Each results.json gets ``clock``, the clip-blind AUC of its test dump (``corrected``'s ``auc_clock``).
+    ``reference``: a dump of another sweep whose test split every run must share."""
+    scored, summaries = {}, {}
     for name, runs in runs_by_configuration(sweep).items():
         scored[name] = {p: [] for p in PROTOCOLS}
         summaries[name] = []
@@ -86,7 +114,8 @@ def evaluate_runs(sweep: Path) -> tuple[dict, dict, dict]:
                 raise SystemExit(f"{dump_path}: another test split than the sweep's first run; rows would not compare")
             for protocol, table in tables(dump, run_seed(run)).items():
                 scored[name][protocol].append(table)
-            summaries[name].append(read_results(run))
+            clock = evaluate(dump["scores"], dump["labels"], dump["toas"], dump["fps"])["auc_clock"]
+            summaries[name].append({**read_results(run), "clock": clock})
     return scored, summaries, reference
 
 
@@ -137,14 +166,34 @@ def cell(stats: dict | None) -> str:
     return f"{stats['point']:.3f} [{stats['ci_low']:.3f}, {stats['ci_high']:.3f}]"
 
 
-def table(rows: dict[str, dict], boot: dict[str, dict], labels: dict[str, str]) -> list[str]:
-    """Markdown rows: one per system, the COLUMNS as point estimate [95% bootstrap interval]."""
+def clocks(summaries: dict[str, list[dict]], bound_clocks: dict[str, float]) -> dict[str, float]:
+    """{row: the mean over its runs of the clip-blind AUC}."""
+    return {**{name: float(np.mean([r["clock"] for r in runs])) for name, runs in summaries.items()}, **bound_clocks}
+
+
+def minutes(summaries: dict[str, list[dict]]) -> dict[str, float]:
+    """{row: the median wall-clock minutes of its runs} (rows whose runs recorded them)."""
+    out = {}
+    for name, runs in summaries.items():
+        seconds = [r["wall_seconds"] for r in runs if r.get("wall_seconds")]
+        if seconds:
+            out[name] = float(np.median(seconds)) / 60
+    return out
+
+
+def table(rows: dict[str, dict], boot: dict[str, dict], labels: dict[str, str], clock: dict[str, float] | None = None,
+          took: dict[str, float] | None = None) -> list[str]:
+    """Markdown rows: one per system, the COLUMNS as point estimate [95% bootstrap interval], then the row's
+    clip-blind AUC and minutes per run."""
+    clock, took = clock or {}, took or {}
     head = " | ".join(f"{h} ({'c' if p == 'corrected' else 'd'})" for p, _, h in COLUMNS)
-    lines = [f"| system | seeds | {head} |", "|---|---|" + "---|" * len(COLUMNS)]
+    lines = [f"| system | seeds | {head} | clip-blind AUC (c) | min/run |", "|---|---|" + "---|" * (len(COLUMNS) + 2)]
     for name, per_protocol in rows.items():
         n = len(per_protocol["corrected"])
         cells = " | ".join(cell(boot[name][p].get(m)) for p, m, _ in COLUMNS)
-        lines.append(f"| {labels[name]} | {n} | {cells} |")
+        extra = f"{clock[name]:.3f}" if name in clock else ""
+        spent = f"{took[name]:.1f}" if name in took else ""
+        lines.append(f"| {labels[name]} | {n} | {cells} | {extra} | {spent} |")
     return lines
 
 
@@ -217,32 +266,53 @@ def learning_curves(summaries: dict, path: Path, resamples: int = 1000, seed: in
     os.replace(tmp, path)
 
 
-def targets(rows: dict, boot: dict, configs: list[str], resamples: int, seed: int, videos: str) -> list[str]:
-    """The learning targets, checked against the measured rows."""
-    if DRIVE_ROW not in rows:
-        return []
-    drive = boot[DRIVE_ROW]
-    auc = drive["corrected"]["auc_video"]
-    lines = [f"- test video AUC (corrected) of DRIVE ≥ 0.90: **{cell(auc)}** — "
-             f"{'met' if auc['point'] >= 0.90 else 'not met'}."]
-    if "oracle" in rows:
-        oracle = boot["oracle"]["corrected"]["mtta"]["point"]
-        mtta = drive["corrected"]["mtta"]["point"]
-        share = mtta / oracle if oracle > 0 else float("nan")
-        lines.append(f"- mTTA (corrected) ≥ 70% of the oracle's: DRIVE {mtta:.2f} s, oracle {oracle:.2f} s, "
-                     f"**{100 * share:.0f}%** — {'met' if share >= 0.70 else 'not met'}.")
-    for protocol in PROTOCOLS:
-        result = paired_bootstrap(rows[DRIVE_ROW][protocol], rows["random"][protocol], resamples, seed,
-                                  videos)["auc_video"]
-        lines.append(f"- DRIVE ahead of random ({protocol}, video AUC) beyond the paired interval: difference "
-                     f"{result['diff']:+.3f} [{result['ci_low']:+.3f}, {result['ci_high']:+.3f}], P(ahead) "
-                     f"{result['p_a_better']:.3f} — {'met' if result['ci_low'] > 0 else 'not met'}.")
+def paired(rows: dict, first: str, second: str, draws: tuple) -> dict:
+    return paired_bootstrap(rows[first]["corrected"], rows[second]["corrected"], *draws)
+
+
+def verdict(ok: bool, miss: str = "") -> str:
+    return "met" if ok else f"not met{miss}"
+
+
+def targets(rows: dict, boot: dict, configs: list[str], labels: dict, clock: dict, draws: tuple) -> list[str]:
+    """The learning targets (configs/learning.yaml's sweep), checked against the measured rows."""
+    lines = []
+    if BEST_ROW in rows:
+        best = boot[BEST_ROW]["corrected"]
+        for other in (SL_ROW, FLOOR_ROW):
+            if other not in rows:
+                continue
+            result = paired(rows, BEST_ROW, other, draws)
+            for metric, name, unit in HEADLINE:
+                r = result[metric]
+                lines.append(f"- the best combination ahead of {labels[other]} on {name} beyond the paired 95% "
+                             f"interval: difference {r['diff']:+.3f}{unit} [{r['ci_low']:+.3f}, {r['ci_high']:+.3f}]"
+                             f" — {verdict(r['ci_low'] > 0)}.")
+        auc, tta = best["auc_video"]["point"], best["tta_fpr10"]["point"]
+        lines.append(f"- the best combination's video AUC ≥ 0.95: **{cell(best['auc_video'])}** — "
+                     f"{verdict(auc >= 0.95, f' (short by {0.95 - auc:.3f})')}.")
+        lines.append(f"- the best combination's TTA@FPR10 ≥ 1.0 s: **{cell(best['tta_fpr10'])}** — "
+                     f"{verdict(tta >= 1.0, f' (short by {1.0 - tta:.2f} s)')}.")
+        if CEILING_ROW in rows:
+            gap = boot[CEILING_ROW]["corrected"]["auc_video"]["point"] - auc
+            lines.append(f"- within 0.03 video AUC of the kinematics probe: gap {gap:+.3f} — "
+                         f"{verdict(gap <= 0.03, f' (by {gap - 0.03:.3f})')}.")
+        if DRIVE_ROW in rows:
+            r = paired(rows, BEST_ROW, DRIVE_ROW, draws)
+            lines.append("- DRIVE as the paper defines it, against the best combination: video AUC "
+                         f"{-r['auc_video']['diff']:+.3f} [{-r['auc_video']['ci_high']:+.3f}, "
+                         f"{-r['auc_video']['ci_low']:+.3f}], TTA@FPR10 {-r['tta_fpr10']['diff']:+.3f} s.")
+    outside = [f"{labels[k]} {v:.3f}" for k, v in clock.items() if not CLOCK_BAND[0] <= v <= CLOCK_BAND[1]]
+    lines.append(f"- every row's clip-blind AUC within {CLOCK_BAND[0]}–{CLOCK_BAND[1]}: "
+                 + (verdict(not outside) + "." if not outside else f"not met ({'; '.join(outside)})."))
     for metric, name, unit in HEADLINE:
-        widest = max(configs, key=lambda k: boot[k]["corrected"][metric]["half_width"])
-        width = boot[widest]["corrected"][metric]["half_width"]
+        widths = {k: boot[k]["corrected"][metric]["half_width"] for k in configs}
+        widest, narrowest = max(widths, key=widths.get), min(widths, key=widths.get)
         goal = TARGET_HALF_WIDTH[metric]
-        lines.append(f"- interval half-width ≤ {goal:g}{unit} {name} in every configuration row: widest "
-                     f"{width:.3f}{unit} ({LABELS.get(widest, widest)}) — {'met' if width <= goal else 'not met'}.")
+        lines.append(f"- a row's {name} interval half-width ≤ {goal:g}{unit}: narrowest {widths[narrowest]:.3f}{unit} "
+                     f"({labels[narrowest]}), widest {widths[widest]:.3f}{unit} ({labels[widest]}) — "
+                     f"{verdict(widths[narrowest] <= goal)} for the narrowest, "
+                     f"{verdict(widths[widest] <= goal)} for every row.")
     return lines
 
 
@@ -261,10 +331,14 @@ def machine_line(summaries: dict) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("sweep_dir", type=Path)
+    parser.add_argument("--extra", type=Path, nargs="*", default=[],
+                        help="other sweeps on the same test clips whose runs join as rows (drive-probe, "
+                             "drive-train-baseline)")
     parser.add_argument("--speed", type=Path, default=None, help="a drive-bench JSON to include")
     parser.add_argument("--out", type=Path, default=Path("docs/results.md"))
     parser.add_argument("--figure", type=Path, default=None, help="default: <out folder>/results_curves.png")
-    parser.add_argument("--command", default=None, help="the sweep command to print (default: configs/bench.yaml's)")
+    parser.add_argument("--command", default=None,
+                        help="the sweep command to print (default: configs/learning.yaml's)")
     parser.add_argument("--note", default=None, help="a paragraph to add under the commands (e.g. about versions)")
     parser.add_argument("--resamples", type=int, default=1000, help="bootstrap resamples (default 1000)")
     parser.add_argument("--bootstrap-seed", type=int, default=0, help="seed of the bootstrap draws (default 0)")
@@ -276,29 +350,46 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"{args.sweep_dir}: no results.json below it")
     common = shared_overrides(scored)
     scored, summaries = distinct_overrides(scored), distinct_overrides(summaries)
+    for extra in args.extra:  # their rows are named by what sets them apart within their own sweep
+        more, more_summaries, _ = evaluate_runs(extra, reference)
+        if not more:
+            raise SystemExit(f"{extra}: no results.json below it")
+        more, more_summaries = distinct_overrides(more), distinct_overrides(more_summaries)
+        clash = sorted(set(more) & set(scored))
+        if clash:
+            raise SystemExit(f"{extra}: its rows {clash} are already rows of another sweep")
+        scored, summaries = scored | more, summaries | more_summaries
     order = [k for k in LABELS if k in scored] + sorted(k for k in scored if k not in LABELS)
     seeds = max(len(v["corrected"]) for v in scored.values())
     configs = {name: scored[name] for name in order}
     rows = configs | bounds(reference, seeds)
     labels = {k: LABELS.get(k, k) if k in configs else f"bound: {k}" for k in rows}
+    bound_clocks = {k: evaluate(**{**{f: reference[f] for f in ("labels", "toas", "fps")},
+                                   "scores": baseline_scores(k, reference, 0)})["auc_clock"]
+                    for k in rows if k not in configs}
+    clock, took_minutes = clocks({k: summaries[k] for k in order}, bound_clocks), minutes(summaries)
     started = time.perf_counter()
     draws = (args.resamples, args.bootstrap_seed, args.videos)
     boot = intervals(rows, *draws)
-    reference_row = DRIVE_ROW if DRIVE_ROW in configs else order[0]
-    versus, _ = comparisons(rows, reference_row, labels, *draws)
+    versus = []
+    for anchor in (BEST_ROW, DRIVE_ROW) if DRIVE_ROW in configs else (order[0],):
+        if anchor not in configs:
+            continue
+        lines_for, _ = comparisons(rows, anchor, labels, *draws)
+        versus += [f"### {labels[anchor]} against every row (paired bootstrap)", "", *lines_for, ""]
     resolved = resolution_lines(configs, *draws)
-    goals = targets(rows, boot, list(configs), *draws)
+    goals = targets(rows, boot, list(configs), labels, clock, draws)
     took = time.perf_counter() - started
     figure = args.figure or args.out.parent / "results_curves.png"
     learning_curves({k: summaries[k] for k in order}, figure, args.resamples, args.bootstrap_seed)
     n_test, n_pos = len(reference["labels"]), int(np.sum(reference["labels"]))
-    sweep_command = args.command or "OMP_NUM_THREADS=1 drive-train --config-name bench -m hydra/launcher=local_parallel"
+    sweep_command = args.command or "OMP_NUM_THREADS=1 drive-train --config-name learning -m"
     videos_note = ("one draw of the test videos per resample, shared by every drawn seed (the runs share the test "
                    "set, so its sampling error does not average out over seeds)" if args.videos == "shared" else
                    "a draw of the test videos for each drawn seed")
     lines = [
         "# Results", "",
-        "## Learning benchmark (synthetic `bench` preset)", "",
+        "## Learning benchmark (synthetic `learning` preset)", "",
         f"Held-out test split: {n_test} clips ({n_pos} accidents), scored once per run with the checkpoint chosen "
         "on validation. Cells are the point estimate (the mean over seeds of each run's metric on the whole test "
         "split) and [the 95% percentile interval] of a bootstrap over seeds × test videos "
@@ -312,14 +403,17 @@ def main(argv: list[str] | None = None) -> int:
         "reach 0.5 (and counts a late alarm as 0 s). `random` is uniform scores (one seed per training "
         "seed); the oracles score from the simulator's ground truth (`oracle`: exp(-time to collision / 1 s); "
         "see `drive.evaluation.report`).", "",
-        *table(rows, boot, labels), "",
+        *table(rows, boot, labels, clock, took_minutes), "",
         *([f"Every run: `{' '.join(common)}`.", ""] if common else []),
-        f"### {labels[reference_row]} against every row (paired bootstrap)", "",
-        "Difference of the row named first minus the row of the line (corrected protocol), [its 95% interval], "
-        "and P(ahead), the share of resamples in which the first row is strictly ahead (a tie counts for "
-        "neither; `paired_bootstrap`: the same "
-        "test videos for both in every resample, seeds paired when both ran the same ones).", "",
-        *versus, "",
+        "Clip-blind AUC: the video AUC (corrected) of each run's scores replaced, at every step, by their mean "
+        "over the clips at that step (`auc_clock`), the mean over seeds: what the scores' shape over time alone "
+        "earns. min/run: the median wall-clock minutes of one run (two runs side by side on the machine below, "
+        "one torch thread each, so an upper bound on a run alone).", "",
+        "Paired comparisons: the difference of the row named first minus the row of the line (corrected "
+        "protocol), [its 95% interval], and P(ahead), the share of resamples in which the first row is strictly "
+        "ahead (a tie counts for neither; `paired_bootstrap`: the same test videos for both in every resample, "
+        "seeds paired when both ran the same ones).", "",
+        *versus,
         *resolved, "",
         f"![learning curves]({os.path.relpath(figure, args.out.parent)})", "",
         "Bands: 95% percentile interval of the mean over seeds (seeds resampled), so an AUC band stays in [0, 1].",
@@ -327,10 +421,15 @@ def main(argv: list[str] | None = None) -> int:
         "### Targets", "", *goals, "",
         "### How to regenerate", "",
         "```bash",
-        "drive-synth synth=bench workers=2                      # the data (also made on first use)",
-        "drive-train-saliency --config-name bench_saliency      # the saliency network every run shares",
+        "drive-synth synth=learning workers=2                   # the data (also made on first use)",
+        "drive-train-saliency --config-name learning_saliency   # the saliency network every run shares",
         f"{sweep_command}",
+        *(["drive-probe --config-name probe_learning -m            # the GRU probes",
+           "drive-features --config-name features_learning         # the anticipators' features",
+           "drive-train-baseline --config-name baseline_learning -m  # the feature anticipators"]
+          if args.extra else []),
         f"python scripts/make_results_table.py {args.sweep_dir}"
+        + (f" --extra {' '.join(str(e) for e in args.extra)}" if args.extra else "")
         + (f" --speed {args.speed}" if args.speed else ""),
         "```", "",
         f"Machine: {machine_line({k: summaries[k] for k in order})}.", "",

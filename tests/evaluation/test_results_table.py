@@ -114,10 +114,15 @@ def test_results_table_from_a_sweep(tmp_path):
     for line in text.splitlines():
         if line.startswith("| "):
             rows.setdefault(line.split(" | ")[0].lstrip("| "), line)
-    drive, sl = rows["DRIVE: sac_rae, dynamic fusion"], rows["sl (supervised losses only)"]
+    drive, sl = rows["DRIVE (the paper): sac_rae, dynamic fusion"], rows["sl (supervised losses only)"]
     # Cells: point [95% interval]. DRIVE's accidents score 0.1 from step 0 while the negatives stay below 0.06, so
     # at FPR 10% (no negative may alarm) both accidents alarm at step 0: (6 - 0) / 2 = 3 s, whatever the resample.
-    assert drive.startswith("| DRIVE: sac_rae, dynamic fusion | 3 | 1.000 [1.000, 1.000] | 3.000 [3.000, 3.000] |")
+    assert drive.startswith("| DRIVE (the paper): sac_rae, dynamic fusion | 3 | 1.000 [1.000, 1.000] | "
+                            "3.000 [3.000, 3.000] |")
+    # the last two cells: the clip-blind AUC and the minutes per run (60 s each). The clock of these dumps: step
+    # means rise over 0.075 .. 0.475 for every clip; matched windows cut both negatives to the positives' 6 steps,
+    # so every clip's clock maximum is the same (the step-5 mean) and the clock earns 0.5
+    assert drive.endswith("| 0.500 | 1.0 |")
     assert sl.startswith("| sl (supervised losses only) | 3 | 0.000 [0.000, 0.000] | 0.000 [0.000, 0.000] |")
     assert rows["bound: oracle"].split(" | ")[1:3] == ["1", "1.000 [1.000, 1.000]"]  # one run: videos only
     assert rows["bound: random"].split(" | ")[1] == "3"
@@ -125,11 +130,35 @@ def test_results_table_from_a_sweep(tmp_path):
     assert head[2:4] == ["AUC video (c)", "TTA@FPR10 s (c)"]  # the lead-time headline beside the AUC
     assert "mTTA s, misses 0 s (c)" in head and "TTA@R80 s, misses 0 s (c)" in head
     assert "Every run: `train.epochs=2`." in text  # shared overrides are stated once, not in each row
-    assert "DRIVE ≥ 0.90: **1.000 [1.000, 1.000]** — met" in text
+    assert "clip-blind AUC within 0.45–0.55: met." in text
     assert "| sl (supervised losses only) | yes | +1.000 [+1.000, +1.000] | 1.000 | +3.000 [+3.000, +3.000] |" in text
     assert "Smallest difference this benchmark resolves: video AUC **0.000**" in text
     assert "Test CPU, 2 cores, 1 torch threads per run, CPU only" in text and "6 runs, 1.0 min each" in text
     assert (out.parent / "results_curves.png").stat().st_size > 10_000
+
+
+def test_rows_of_other_sweeps_and_the_best_combination(tmp_path):
+    sweep = tmp_path / "sweep"
+    for job, (experiment, separable) in enumerate((("drive_plus", True), ("drive", False), ("ablation_sl", False))):
+        fake_run(sweep / str(job), ["seed=0", f"experiment={experiment}"], separable, 0)
+    probes = tmp_path / "probes"
+    fake_run(probes / "0", ["seed=0", "probe.features=bottom_up"], False, 0)
+    fake_run(probes / "1", ["seed=0", "probe.features=kinematics"], True, 0)
+    out = tmp_path / "results.md"
+    assert script().main([str(sweep), "--extra", str(probes), "--out", str(out), "--resamples", "50"]) == 0
+    text = out.read_text()
+    assert "| GRU probe, kinematics (perfect perception) | 1 |" in text
+    assert "### DRIVE+ (the best combination, experiment=drive_plus) against every row" in text
+    assert "### DRIVE (the paper): sac_rae, dynamic fusion against every row" in text
+    # separable against inverted: +1 AUC on every resample, so beyond the interval; the kinematics probe ties
+    assert "ahead of sl (supervised losses only) on video AUC beyond the paired 95% interval: difference " \
+           "+1.000 [+1.000, +1.000] — met." in text
+    assert "within 0.03 video AUC of the kinematics probe: gap +0.000 — met." in text
+    assert "video AUC ≥ 0.95: **1.000 [1.000, 1.000]** — met." in text
+    other = tmp_path / "other"
+    fake_run(other / "0", ["seed=0", "probe.features=bottom_up"], False, 0, ids=("e", "f", "g", "h"))
+    with pytest.raises(SystemExit, match="another test split"):
+        script().main([str(sweep), "--extra", str(other), "--out", str(out)])
 
 
 def test_runs_on_different_test_splits_are_refused(tmp_path):
