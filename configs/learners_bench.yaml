@@ -6,7 +6,7 @@
 # The budget is the same for every learner: one epoch over 500 of the 1,000 training clips (evenly spaced, so
 # half accidents), 24,000 transitions, validated on 50 clips. A run of one epoch over all the clips took 17
 # minutes here with another beside it (18 runs: about 2.5 hours on the 2 cores); at this budget, 6-8 minutes.
-# DRIVE's row (algo=sac_drive) has the same budget; the first section of docs/results.md has longer DRIVE runs.
+# DRIVE's row (algo=sac_drive) has the same budget; the first section of docs/results_bench.md has longer DRIVE runs.
 defaults:
   - train
   - override data: synthetic_bench

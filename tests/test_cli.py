@@ -13,6 +13,7 @@ def test_demo_generates_validates_trains_and_evaluates(tmp_path, capsys):
     assert text.count("check:      clean") == 3  # dada_small, dada2000, dad
     assert "dada_small/training (as read, every 5 frames)" in text
     assert "| metric | validation | test |" in text and "| auc_video |" in text
+    assert "experiment=drive_plus" in text  # the benchmark's best combination
     results = json.loads((run / "results.json").read_text())
     assert results["test"]["n_videos"] == 4 and results["history"][-1]["updates"] > 0
     meta = json.loads((out / "synth.json").read_text())
@@ -23,6 +24,8 @@ def test_demo_generates_validates_trains_and_evaluates(tmp_path, capsys):
     assert demo_main(["--preset", "tiny", "--out", str(out), "--run-dir", str(run), "--workers", "1"]) == 2
     assert f"the run folder {run} is not empty" in capsys.readouterr().err
     assert (run / "results.json").read_bytes() == before
+    assert demo_main(["--preset", "tiny", "--out", str(out), "--experiment", "nope"]) == 2
+    assert "--experiment nope: no " in capsys.readouterr().err
     assert data_main(["summary", str(out / "dad"), "--split", "testing"]) == 0
     summary = capsys.readouterr().out
     assert "clips              2" in summary and "toa_seconds        [4.5, 4.5, 4.5]" in summary

@@ -2,7 +2,9 @@
 
 Generate the ``small`` synthetic dataset and validate it, then train DRIVE's agent briefly on it (the saliency
 network is pretrained first), evaluate the checkpoint chosen on validation on the test split, and print the
-metric table. About a minute and a half on a 2-core laptop CPU.
+metric table. The agent is ``experiment=drive_plus`` (the learning benchmark's best combination,
+docs/results.md) unless ``--experiment`` names another preset of ``configs/experiment/`` (``drive``: the paper's).
+About a minute and a half on a 2-core laptop CPU.
 """
 
 from __future__ import annotations
@@ -11,6 +13,8 @@ import argparse
 import sys
 import time
 from pathlib import Path
+
+from omegaconf import OmegaConf
 
 from ..data import DataConfig, open_dataset
 from ..data.summary import format_summary, summarize
@@ -21,6 +25,31 @@ from ..runs.run_folder import claim_run_folder
 from ..seeding import seed_everything
 from ..training.env_learner import TrainConfig
 from ..training.registry import train
+from ._hydra import CONFIGS
+
+
+def with_experiment(cfg: TrainConfig, name: str) -> TrainConfig:
+    """``cfg`` with ``configs/experiment/<name>.yaml`` applied as ``drive-train experiment=<name>`` applies it:
+    the group presets its defaults name (``override /agent: sl``), then its own keys."""
+    path = Path(CONFIGS) / "experiment" / f"{name}.yaml"
+    if not path.is_file():
+        raise PreflightError([f"--experiment {name}: no {path}"])
+    preset = OmegaConf.load(path)
+    merged = OmegaConf.structured(cfg)
+    for entry in preset.get("defaults", []):
+        for key, value in dict(entry).items():  # {"override /agent": "sl"}
+            group = key.split("/")[-1]
+            merged = OmegaConf.merge(merged, {group: _group_option(group, value)})
+    return OmegaConf.to_object(OmegaConf.merge(merged, {k: v for k, v in preset.items() if k != "defaults"}))
+
+
+def _group_option(group: str, name: str):
+    """``configs/<group>/<name>.yaml`` with the options of its own group its defaults list first (``- sac_rae``
+    then ``- _self_``)."""
+    option = OmegaConf.load(Path(CONFIGS) / group / f"{name}.yaml")
+    own = {k: v for k, v in option.items() if k != "defaults"}
+    parts = [own if entry == "_self_" else _group_option(group, entry) for entry in option.get("defaults", [])]
+    return OmegaConf.merge(*parts) if "_self_" in option.get("defaults", []) else OmegaConf.merge(*parts, own)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -31,13 +60,17 @@ def main(argv: list[str] | None = None) -> int:
                         help="training run folder, absent or empty (default: outputs/demo/<preset>/<time>)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--experiment", default="drive_plus",
+                        help="the agent preset of configs/experiment/ (default drive_plus; drive: the paper's)")
     args = parser.parse_args(argv)
     started = time.perf_counter()
     seed_everything(args.seed)
     cfg = load_preset(args.preset, seed=args.seed)
     out = Path(args.out or f"data/synthetic/{cfg.name}")
     run_dir = Path(args.run_dir or f"outputs/demo/{cfg.name}/{time.strftime('%Y-%m-%d_%H-%M-%S')}")
-    try:  # before any compute: the run folder must be absent or empty
+    try:  # before any compute: the agent preset must exist and the run folder must be absent or empty
+        train_cfg = with_experiment(TrainConfig(data=DataConfig(root=str(out / "dada_small"), synthetic_preset=None),
+                                                seed=args.seed), args.experiment)
         claim_run_folder(run_dir, "agent", hand_over=True)
     except PreflightError as err:
         print(f"error: {err}", file=sys.stderr)
@@ -54,8 +87,8 @@ def main(argv: list[str] | None = None) -> int:
     for split in cfg.dada_small.splits:
         dataset = open_dataset(out / "dada_small", "dada_small", split, frame_interval=5)
         print(format_summary(f"dada_small/{split} (as read, every 5 frames)", summarize(dataset)))
-    train_cfg = TrainConfig(data=DataConfig(root=str(out / "dada_small"), synthetic_preset=None), seed=args.seed)
-    print(f"training DRIVE's agent ({train_cfg.agent.variant}) for {train_cfg.train.epochs} epochs in {run_dir}")
+    print(f"training DRIVE's agent (experiment={args.experiment}, {train_cfg.agent.variant}) for "
+          f"{train_cfg.train.epochs} epochs in {run_dir}")
     try:
         train(train_cfg, run_dir)
     except PreflightError as err:  # e.g. --run-dir naming a folder that holds another run

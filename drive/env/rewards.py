@@ -22,7 +22,7 @@ def earliness_weight(t: torch.Tensor, toa: torch.Tensor, horizon: float | None =
     frame. ``horizon`` H seconds: the same exponential over the last H seconds before the accident only,
     ``expm1(toa - t) / expm1(min(H, toa))``, 1 at H seconds before the accident and 0 earlier. With the paper's
     normalisation a long clip keeps its reward where nothing can be seen yet: at toa = 6.8 s, 97% of a
-    positive's weight lies more than 2 s before the accident (docs/results.md, "Why the agents trail").
+    positive's weight lies more than 2 s before the accident (docs/results_bench.md, "What the runs show").
     """
     positive = toa > 0
     safe_toa = torch.where(positive, toa, torch.ones_like(toa))
