@@ -70,6 +70,8 @@ LABELS = {  # experiment override -> row label, in table order
     "experiment=drive_collect": "DRIVE, collection near the evaluated states (noisy)",
     "experiment=drive_privileged": "DRIVE, critic reads label and time to accident",
     "experiment=drive_alpha_heads": "DRIVE, one temperature per head",
+    "experiment=drive_td_off_score_sl": "DRIVE, TD off the encoder + score left to the supervised loss",
+    "experiment=drive_td_off_score_sl_bptt": "DRIVE, TD off the encoder + score supervised + sequence replay",
     "experiment=ablation_no_rae": "sac_mlp (no RAE encoder)",
     "experiment=ablation_detached_actor": "sac_rae, actor_rl_gradient=false (reference, B2)",
     "experiment=ablation_no_fixation": "sac_rae without fixation loss and reward",
@@ -87,6 +89,9 @@ BEST_ROW = "experiment=drive_plus"
 SL_ROW = "experiment=ablation_sl"
 FLOOR_ROW = "probe.features=bottom_up"
 CEILING_ROW = "probe.features=kinematics"
+ALIASES = {"experiment=drive_td_off_score_sl": BEST_ROW}
+"""Rows that are another row under a second name (configs/experiment/drive_plus.yaml was chosen as this
+candidate): their runs join it when every run's resolved agent and env settings are the same."""
 
 
 def tables(dump: dict, seed: int | None = None) -> dict[str, RunTables]:
@@ -115,8 +120,30 @@ def evaluate_runs(sweep: Path, reference: dict | None = None) -> tuple[dict, dic
             for protocol, table in tables(dump, run_seed(run)).items():
                 scored[name][protocol].append(table)
             clock = evaluate(dump["scores"], dump["labels"], dump["toas"], dump["fps"])["auc_clock"]
-            summaries[name].append({**read_results(run), "clock": clock})
+            summaries[name].append({**read_results(run), "clock": clock, "run": str(run)})
     return scored, summaries, reference
+
+
+def settings(summary: dict) -> dict:
+    """The resolved agent and env settings of the run a summary comes from (its config.json)."""
+    config = json.loads((Path(summary["run"]) / "config.json").read_text())
+    return {"agent": config.get("agent"), "env": config.get("env")}
+
+
+def merge_aliases(scored: dict, summaries: dict) -> None:
+    """Fold each :data:`ALIASES` row into the row it names, in place, when both exist and their runs share
+    their settings; a mismatch is an error (the names would hide two different agents in one row)."""
+    for alias, target in ALIASES.items():
+        if alias not in scored or target not in scored:
+            continue
+        mine = {json.dumps(settings(r), sort_keys=True) for r in summaries[alias] + summaries[target]}
+        if len(mine) != 1:
+            raise SystemExit(f"{alias} and {target} are one row only when their runs share agent and env settings; "
+                             f"they do not ({len(mine)} different settings)")
+        for protocol in PROTOCOLS:
+            scored[target][protocol] = scored[alias][protocol] + scored[target][protocol]
+        summaries[target] = summaries.pop(alias) + summaries[target]
+        del scored[alias]
 
 
 def _items(configuration: str) -> list[str]:
@@ -359,6 +386,7 @@ def main(argv: list[str] | None = None) -> int:
         if clash:
             raise SystemExit(f"{extra}: its rows {clash} are already rows of another sweep")
         scored, summaries = scored | more, summaries | more_summaries
+    merge_aliases(scored, summaries)
     order = [k for k in LABELS if k in scored] + sorted(k for k in scored if k not in LABELS)
     seeds = max(len(v["corrected"]) for v in scored.values())
     configs = {name: scored[name] for name in order}

@@ -1,5 +1,9 @@
 # @package _global_
-# DRIVE+ : DRIVE (experiment=drive) with the switches the learning benchmark found to help (docs/results.md).
+# DRIVE+ : DRIVE (experiment=drive) with the switches the learning benchmark found to help (docs/results.md):
+# the critic's TD loss kept off the shared encoder and the accident score left to the anticipation loss, so
+# RL trains the fixation (whose actions change what is seen) and the critic reads the latent the RAE shapes.
+# Chosen as the DRIVE variant with the highest mean validation video AUC over two seeds (the same settings as
+# experiment=drive_td_off_score_sl, whose runs count as its seeds 0 and 1 in the table).
 defaults:
   - override /agent: sac_rae
 env:
@@ -8,6 +12,3 @@ env:
 agent:
   critic_encoder_grad: 0.0   # the critic's TD loss kept off the shared encoder: the RAE alone trains it
   score_from_rl: false       # the score learnt by the anticipation loss alone; RL trains the fixation
-  sequence_length: 8         # updates on runs of 8 consecutive steps, BPTT through the accident cell,
-  burn_in: 8                 # after 8 steps replayed without gradient from the stored state
-  actor_update_interval: 1   # the heads step on every update, as SL's

@@ -197,3 +197,19 @@ def test_a_damaged_score_dump_is_named_by_the_comparison_table(tmp_path):
                            f"B={sweep / '1'}"], capture_output=True, text=True, timeout=120)
     assert done.returncode != 0 and "Traceback" not in done.stderr, done.stderr[-2000:]
     assert f"error: {dump}: not a readable score dump" in done.stderr
+
+
+def test_a_candidate_row_joins_the_best_combination_only_with_the_same_settings(tmp_path):
+    sweep = tmp_path / "sweep"
+    runs = [(0, "drive_td_off_score_sl", 0), (1, "drive_plus", 1), (2, "drive", 0)]
+    for job, experiment, seed in runs:
+        fake_run(sweep / str(job), [f"seed={seed}", f"experiment={experiment}"], True, seed)
+        (sweep / str(job) / "config.json").write_text(json.dumps({"agent": {"critic_encoder_grad": 0.0}, "env": {}}))
+    out = tmp_path / "results.md"
+    assert script().main([str(sweep), "--out", str(out), "--resamples", "20"]) == 0
+    text = out.read_text()
+    assert "| DRIVE+ (the best combination, experiment=drive_plus) | 2 |" in text  # seeds 0 and 1, one row
+    assert "drive_td_off_score_sl" not in text
+    (sweep / "0" / "config.json").write_text(json.dumps({"agent": {"critic_encoder_grad": 1.0}, "env": {}}))
+    with pytest.raises(SystemExit, match="share agent and env settings"):
+        script().main([str(sweep), "--out", str(out), "--resamples", "20"])
