@@ -332,11 +332,17 @@ def targets(rows: dict, boot: dict, configs: list[str], labels: dict, clock: dic
     outside = [f"{labels[k]} {v:.3f}" for k, v in clock.items() if not CLOCK_BAND[0] <= v <= CLOCK_BAND[1]]
     lines.append(f"- every row's clip-blind AUC within {CLOCK_BAND[0]}–{CLOCK_BAND[1]}: "
                  + (verdict(not outside) + "." if not outside else f"not met ({'; '.join(outside)})."))
+    single = [hierarchical_bootstrap(rows[k]["corrected"][:1], *draws)["auc_video"]["half_width"] for k in configs]
+    goal = TARGET_HALF_WIDTH["auc_video"]
+    lines.append(f"- one run's video AUC interval half-width ≤ {goal:g} from the test videos alone (the first run of "
+                 f"each configuration row): median {np.median(single):.3f}, range {min(single):.3f}–"
+                 f"{max(single):.3f} — {verdict(np.median(single) <= goal)}.")
     for metric, name, unit in HEADLINE:
         widths = {k: boot[k]["corrected"][metric]["half_width"] for k in configs}
         widest, narrowest = max(widths, key=widths.get), min(widths, key=widths.get)
         goal = TARGET_HALF_WIDTH[metric]
-        lines.append(f"- a row's {name} interval half-width ≤ {goal:g}{unit}: narrowest {widths[narrowest]:.3f}{unit} "
+        lines.append(f"- a row's {name} interval half-width (seeds × videos) ≤ {goal:g}{unit}: narrowest "
+                     f"{widths[narrowest]:.3f}{unit} "
                      f"({labels[narrowest]}), widest {widths[widest]:.3f}{unit} ({labels[widest]}) — "
                      f"{verdict(widths[narrowest] <= goal)} for the narrowest, "
                      f"{verdict(widths[widest] <= goal)} for every row.")
