@@ -99,6 +99,23 @@ def tables(dump: dict, seed: int | None = None) -> dict[str, RunTables]:
     return {protocol: RunTables(dump, protocol, seed) for protocol in PROTOCOLS}
 
 
+def in_order_of(dump: dict, reference: dict) -> dict:
+    """``dump`` with its clips in the order of ``reference``'s (the same video ids, e.g. a learner that lists its
+    clips sorted), so paired comparisons meet the same video at the same index."""
+    ids = [str(v) for v in dump["video_ids"]]
+    order = [ids.index(str(v)) for v in reference["video_ids"]]
+    n = len(ids)
+    out = {}
+    for key, value in dump.items():
+        if isinstance(value, list) and len(value) == n:
+            out[key] = [value[i] for i in order]
+        elif isinstance(value, np.ndarray) and value.ndim >= 1 and value.shape[0] == n:
+            out[key] = value[order]
+        else:
+            out[key] = value
+    return out
+
+
 def evaluate_runs(sweep: Path, reference: dict | None = None) -> tuple[dict, dict, dict]:
     """({configuration: {protocol: [RunTables per seed]}}, {configuration: [results.json per seed]}, first dump).
 
@@ -116,7 +133,10 @@ def evaluate_runs(sweep: Path, reference: dict | None = None) -> tuple[dict, dic
             if reference is None:
                 reference = dump
             elif list(dump["video_ids"]) != list(reference["video_ids"]):
-                raise SystemExit(f"{dump_path}: another test split than the sweep's first run; rows would not compare")
+                if sorted(map(str, dump["video_ids"])) != sorted(map(str, reference["video_ids"])):
+                    raise SystemExit(f"{dump_path}: another test split than the sweep's first run; rows would not "
+                                     "compare")
+                dump = in_order_of(dump, reference)
             for protocol, table in tables(dump, run_seed(run)).items():
                 scored[name][protocol].append(table)
             clock = evaluate(dump["scores"], dump["labels"], dump["toas"], dump["fps"])["auc_clock"]

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drive.evaluation.dumps import save_scores
+from drive.evaluation.dumps import load_dump, save_scores
 from drive.evaluation.sweeps import configuration, interval, runs_by_configuration
 
 SCRIPTS = Path(__file__).resolve().parents[2] / "scripts"
@@ -213,3 +213,23 @@ def test_a_candidate_row_joins_the_best_combination_only_with_the_same_settings(
     (sweep / "0" / "config.json").write_text(json.dumps({"agent": {"critic_encoder_grad": 1.0}, "env": {}}))
     with pytest.raises(SystemExit, match="share agent and env settings"):
         script().main([str(sweep), "--out", str(out), "--resamples", "20"])
+
+
+def test_a_sweep_listing_the_same_clips_in_another_order_is_aligned(tmp_path):
+    sweep, other = tmp_path / "sweep", tmp_path / "other"
+    fake_run(sweep / "0", ["seed=0", "experiment=drive"], True, 0)
+    fake_run(sweep / "1", ["seed=0", "experiment=ablation_sl"], False, 0)
+    # the same four clips listed in reverse, with the separable scores: aligned, the row is the same as DRIVE's
+    fake_run(other / "0", ["seed=0", "probe.features=kinematics"], True, 0)
+    dump = load_dump(other / "0" / "test_scores.npz")
+    reversed_dump = {k: (v[::-1] if isinstance(v, (list, np.ndarray)) and len(v) == 4 else v) for k, v in dump.items()}
+    save_scores(other / "0" / "test_scores.npz", reversed_dump)
+    out = tmp_path / "results.md"
+    assert script().main([str(sweep), "--extra", str(other), "--out", str(out), "--resamples", "20"]) == 0
+    rows = [line for line in out.read_text().splitlines() if line.startswith("| GRU probe, kinematics")]
+    assert rows[0].split(" | ")[2:4] == ["1.000 [1.000, 1.000]", "3.000 [3.000, 3.000]"]
+    aligned = script().in_order_of(reversed_dump, dump)
+    assert list(aligned["video_ids"]) == list(dump["video_ids"])
+    for a, b in zip(aligned["scores"], dump["scores"], strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert aligned["labels"].tolist() == dump["labels"].tolist()
