@@ -287,7 +287,7 @@ def learning_curves(summaries: dict, path: Path, resamples: int = 1000, seed: in
 
     runs_all = [r for runs in summaries.values() for r in runs]
     lead = "tta_fpr10" if all("tta_fpr10" in h["val"] for r in runs_all for h in r["history"]) else "mtta"
-    figure, axes = plt.subplots(1, 2, figsize=(12, 4.2))
+    figure, axes = plt.subplots(1, 2, figsize=(12, 4.2 + 0.17 * len(summaries)))
     for name, runs in summaries.items():
         for ax, metric in zip(axes, ("auc_video", lead), strict=True):
             epochs = min(len(r["history"]) for r in runs)
@@ -304,8 +304,9 @@ def learning_curves(summaries: dict, path: Path, resamples: int = 1000, seed: in
         axes[1].set(xlabel="epoch", ylabel="validation TTA@FPR10 (s)", title="validation TTA@FPR10, corrected")
     else:
         axes[1].set(xlabel="epoch", ylabel="validation mTTA (s)", title="validation mTTA, corrected protocol")
-    axes[0].legend(fontsize=7, loc="lower right")
-    figure.tight_layout()
+    handles, names = axes[0].get_legend_handles_labels()
+    figure.legend(handles, names, fontsize=7, loc="lower center", ncol=3, frameon=False)
+    figure.tight_layout(rect=(0, 0.055 * (len(names) + 2) / 3 * 4.2 / (4.2 + 0.17 * len(summaries)), 1, 1))
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
     figure.savefig(tmp, dpi=110)
