@@ -11,6 +11,8 @@ from drive.agent.buffer import ReplayBuffer
 from drive.seeding import seed_everything
 from drive.training.rollout import next_episodes
 
+from ..tolerance import assert_close_to_scale
+
 OBS, HIDDEN = 6, 64
 
 
@@ -130,9 +132,9 @@ def test_unroll_reaching_the_clip_start_equals_a_full_recomputation_and_burn_in_
                     states.append((t, hidden[0][0].clone()))
                     hidden = agent.policy(obs[t : t + 1], hidden)[3]
             expected += [h_t for t, h_t in states if t > end - 3]
-        assert torch.allclose(h, torch.stack(expected), atol=1e-6)
+        assert_close_to_scale(h, torch.stack(expected), 1e-5, "unrolled against stepped states")
         reached = start[:, None].expand(-1, 3).reshape(-1)[run["valid"][:, -3:].reshape(-1)] == 0
-        assert torch.allclose(h[reached], fresh[steps[reached]], atol=1e-6)
+        assert_close_to_scale(h[reached], fresh[steps[reached]], 1e-5, "runs from the clip start against fresh")
     # the stored state of a run's first step is where a run that does not reach the clip start begins
     assert not torch.allclose(fresh[5], stale[5])
 

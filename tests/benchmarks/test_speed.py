@@ -110,12 +110,8 @@ def test_cuda_table(tmp_path):
 
 
 def test_the_feature_check_benchmark_runs_and_finds_nothing_on_clean_files(capsys):
-    import importlib.util
-    from pathlib import Path
+    from ..evaluation.test_results_table import script
 
-    path = Path(__file__).resolve().parents[2] / "scripts" / "bench_feature_checks.py"
-    spec = importlib.util.spec_from_file_location("bench_feature_checks", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = script("bench_feature_checks")
     assert module.main(["--scale", "0.005"]) == 0
     assert "whole-split check of 9 clips" in capsys.readouterr().out

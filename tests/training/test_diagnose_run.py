@@ -1,10 +1,8 @@
 """scripts/diagnose_run.py: its return and R² helpers by hand, its four sections on a real tiny drive-train run,
 the staleness measure at zero for a buffer the agent itself just filled, and a clear refusal of a missing run."""
 
-import importlib.util
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,15 +18,11 @@ from drive.training.env_learner import LoopConfig, TrainConfig, clip_lengths
 from drive.training.registry import train
 from drive.training.rollout import collect_step, start
 
-SCRIPTS = Path(__file__).resolve().parents[2] / "scripts"
+from ..evaluation.test_results_table import script as load_script
 
 
-def script(name: str = "diagnose_run"):
-    """A script of scripts/ imported as a module."""
-    spec = importlib.util.spec_from_file_location(name, SCRIPTS / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def script():
+    return load_script("diagnose_run")
 
 
 @pytest.fixture(scope="module")
