@@ -5,7 +5,8 @@ For every clip of the configured splits it writes ``<out>/features/<split>/<stem
 * ``data`` (T, 1+N, D): the frame's feature (the spatial mean of the backbone's feature map) then N object
   features (RoI-aligned on the same map, :func:`drive.vision.objects.roi_align`), zeros for empty slots;
 * ``det`` (T, N, 6): the boxes (x1, y1, x2, y2, score, class) in pixels of the frames the features were computed
-  on, zeros for empty slots, at most ``boxes.max_objects`` per frame, largest first;
+  on, zeros for empty slots, at most ``boxes.max_objects`` per frame, largest first (with
+  ``boxes.source=simulated``, until the detector's identity swaps exchange two slots);
 * ``labels`` (2,) one-hot ([0, 1] = accident), ``ID`` the clip's video id;
 * beyond DAD's keys (readers of the DAD layout ignore them): ``toa`` (accident step, -1 for a normal clip),
   ``fps`` (steps per second), ``frame_size`` (H, W) and, for synthetic clips, the event steps ``onset``,
@@ -15,8 +16,9 @@ T is the clip's sampled steps (``data.frame_interval``), so the features line up
 agent's environment plays. The backbone is a saliency network's multi-level feature map: the configured
 checkpoint, an MLNet built on the user's VGG-16 weights file, or, when neither is given, a light network
 pretrained first on the training split's attention maps (into ``<out>/saliency``, as ``drive-train`` does).
-Boxes come from the synthetic generator's ground truth (``Clip.meta["boxes"]``) or from the user's detections
-(``boxes.source=file``, see :class:`BoxConfig`).
+Boxes come from the synthetic generator's ground truth (``Clip.meta["boxes"]``), from that ground truth passed
+through a simulated detector (``boxes.source=simulated``, :mod:`drive.precompute.detector`) or from the user's
+detections (``boxes.source=file``, see :class:`BoxConfig`).
 
 The run is resumable and never mixes two settings: ``<out>/features.json`` records what the features were made
 with; a clip whose file is present and readable is skipped, a damaged one is recomputed, and a folder holding
@@ -49,21 +51,38 @@ from ..seeding import seed_everything
 from ..vision.attention import to_tensor
 from ..vision.objects import frame_feature, roi_align
 from ..vision.saliency.config import SaliencyModelConfig, build_model
+from .detector import DetectorConfig, corrupt, detector_problems, streams, swap_slots
 
 log = logging.getLogger("drive.precompute.features")
 
 MANIFEST = FEATURES_MANIFEST
-SOURCES = ("synthetic", "file")
+SOURCES = ("synthetic", "simulated", "file")
+#: The sources that read the synthetic generator's ground truth (``Clip.meta["boxes"]``).
+GROUND_TRUTH_SOURCES = ("synthetic", "simulated")
 EVENTS = ("onset", "cue", "near_miss_onset")
 
 
 @dataclass
 class BoxConfig:
-    """Where the object boxes come from (the ``boxes`` config node)."""
+    """Where the object boxes come from (the ``boxes`` config node).
+
+    ``source=simulated`` reads the same ground truth as ``synthetic`` and passes it through the detector of
+    ``simulated`` (:class:`drive.precompute.detector.DetectorConfig`: misses, false positives, box jitter, lower
+    scores and identity swaps, each drawn per step from the clip's own seeded streams), so that the feature
+    anticipators can be measured on boxes as imperfect as a real detector's. Its defaults are all "off" (the
+    ground truth exactly). ``configs/features_learning_detector.yaml`` sets one detector, an assumption of what
+    a decent off-the-shelf detector gives on dashcam footage (no measured error rates were at hand to copy):
+    ``miss_rate=0.2`` with ``small_miss_rate=0.5`` below a tenth of the frame's height (small, far road users
+    are the ones detectors miss; about a quarter of all visible road users missed on the ``learning`` clips),
+    ``false_positives=1`` per step scored at most 0.6 against real scores in (0.5, 1] (so ``min_score=0.5``
+    removes most of them and no real box), ``jitter=0.08`` and ``swap_rate=0.1`` (about three ID switches in a
+    30-step clip).
+    """
 
     source: str = "synthetic"
-    """"synthetic": the generator's ground truth of every road user (``Clip.meta["boxes"]``); "file": the
-    user's detections, one ``<detections>/<video_id>.npy`` per video."""
+    """"synthetic": the generator's ground truth of every road user (``Clip.meta["boxes"]``); "simulated": that
+    ground truth through the simulated detector ``simulated``; "file": the user's detections, one
+    ``<detections>/<video_id>.npy`` per video."""
     detections: str | None = None
     """source=file: a folder holding ``<video_id>.npy`` (a video id with "/" is a subfolder path), each (F, M, 6)
     float (x1, y1, x2, y2, score, class) per *source* frame in source pixels; rows with score <= min_score or no
@@ -72,6 +91,9 @@ class BoxConfig:
     """Object slots per frame (DAD, CCD, A3D: 19); the largest boxes are kept."""
     min_score: float = 0.0
     """Boxes with a score at or below this are dropped."""
+    simulated: DetectorConfig = field(default_factory=DetectorConfig)
+    """source=simulated: the detector's error rates and seed (every one 0 by default: the ground truth). Only
+    this source reads it; a changed value with another source is refused rather than ignored."""
 
 
 @dataclass
@@ -110,6 +132,11 @@ def preflight(cfg: FeaturesConfig) -> dict:
             problems.append(f"boxes.detections={cfg.boxes.detections}: no such folder")
         if cfg.data.transform != "none":
             problems.append("boxes.source=file reads boxes in source-video pixels: set data.transform=none")
+    if cfg.boxes.source == "simulated":
+        problems += detector_problems(cfg.boxes.simulated)
+    elif cfg.boxes.simulated != DetectorConfig():
+        problems.append(f"boxes.simulated is set but boxes.source={cfg.boxes.source}: only boxes.source=simulated "
+                        "reads it; set that source or drop the boxes.simulated overrides")
     if cfg.boxes.max_objects < 1:
         problems.append(f"boxes.max_objects={cfg.boxes.max_objects} must be at least 1")
     if cfg.cells < 1 or cfg.batch_frames < 1:
@@ -127,7 +154,7 @@ def preflight(cfg: FeaturesConfig) -> dict:
         problems += _collision_problems(cfg)
     if not problems and cfg.boxes.source == "file":
         problems += _detection_problems(cfg)
-    if not problems and cfg.boxes.source == "synthetic":
+    if not problems and cfg.boxes.source in GROUND_TRUTH_SOURCES:
         clip = open_split(cfg.data, cfg.data.train_split, maps=False)[0]
         if "boxes" not in clip.meta:
             problems.append(f"{cfg.data.root}: clip {clip.video_id} has no ground-truth boxes (boxes/ files: the "
@@ -189,7 +216,10 @@ def settings(cfg: FeaturesConfig) -> dict:
     if not (cfg.saliency.checkpoint or cfg.saliency.vgg16_weights):
         backbone["pretrained_here"] = {**asdict(cfg.pretrain), "seed": cfg.seed}
     data = {k: v for k, v in asdict(cfg.data).items() if k not in ("maps", "synthetic_preset")}
-    return {"data": data, "backbone": backbone, "boxes": asdict(cfg.boxes), "cells": cfg.cells, "dtype": cfg.dtype}
+    boxes = asdict(cfg.boxes)
+    if cfg.boxes.source != "simulated":  # unread by the other sources, and absent from the folders they wrote
+        del boxes["simulated"]
+    return {"data": data, "backbone": backbone, "boxes": boxes, "cells": cfg.cells, "dtype": cfg.dtype}
 
 
 def file_digest(path: str | Path) -> str:
@@ -228,10 +258,11 @@ def clip_stem(video_id: str) -> str:
 
 def select_boxes(boxes: np.ndarray, max_objects: int, min_score: float, size: tuple[int, int]) -> np.ndarray:
     """(T, M, 6) boxes -> (T, max_objects, 6): per frame, the boxes with score > ``min_score`` and positive area
-    after clipping to the (H, W) frame, largest first, zero-padded."""
+    after clipping to the (H, W) frame, largest first, zero-padded. Columns after the sixth ride along."""
     height, width = size
-    out = np.zeros((len(boxes), max_objects, 6), np.float32)
-    for t, frame in enumerate(np.asarray(boxes, np.float32)):
+    boxes = np.asarray(boxes, np.float32)
+    out = np.zeros((len(boxes), max_objects, boxes.shape[-1]), np.float32)
+    for t, frame in enumerate(boxes):
         if not len(frame):
             continue
         clipped = frame.copy()
@@ -242,6 +273,26 @@ def select_boxes(boxes: np.ndarray, max_objects: int, min_score: float, size: tu
         keep = keep[np.argsort(-area[keep], kind="stable")][:max_objects]
         out[t, : len(keep)] = clipped[keep]
     return out
+
+
+def simulated_boxes(truth: np.ndarray, boxes: BoxConfig, size: tuple[int, int], video_id: str) -> np.ndarray:
+    """A clip's (T, U, 6) ground truth -> its (T, ``max_objects``, 6) boxes as the simulated detector
+    ``boxes.simulated`` reports them: misses, jitter, scores and false positives (:func:`.detector.corrupt`),
+    the selection every source gets (:func:`select_boxes`), then the identity swaps (:func:`.detector.swap_slots`),
+    all drawn from the clip's streams (:func:`.detector.streams` of the seed and ``video_id``)."""
+    detector = boxes.simulated
+    rngs = streams(detector.seed, video_id)
+    detections = corrupt(truth, detector, size, rngs)
+    return swap_slots(select_boxes(detections, boxes.max_objects, boxes.min_score, size), detector.swap_rate,
+                      rngs["swaps"])
+
+
+def source_boxes(boxes: BoxConfig, clip) -> np.ndarray:
+    """A clip's (T, ``max_objects``, 6) boxes from the configured source, in pixels of its frames."""
+    if boxes.source == "simulated":
+        return simulated_boxes(clip.meta["boxes"], boxes, clip.size, clip.video_id)
+    raw = clip.meta["boxes"] if boxes.source == "synthetic" else user_boxes(boxes.detections, clip)
+    return select_boxes(raw, boxes.max_objects, boxes.min_score, clip.size)
 
 
 def user_boxes(folder: str | Path, clip) -> np.ndarray:
@@ -327,8 +378,7 @@ class FeatureWriter:
     @torch.no_grad()
     def _write(self, path: Path, clip) -> None:
         cfg = self.cfg
-        raw = clip.meta["boxes"] if cfg.boxes.source == "synthetic" else user_boxes(cfg.boxes.detections, clip)
-        det = select_boxes(raw, cfg.boxes.max_objects, cfg.boxes.min_score, clip.size)
+        det = source_boxes(cfg.boxes, clip)
         parts = []
         for first in range(0, clip.num_frames, cfg.batch_frames):
             chunk = slice(first, first + cfg.batch_frames)
