@@ -75,8 +75,8 @@ class BoxConfig:
     ``miss_rate=0.2`` with ``small_miss_rate=0.5`` below a tenth of the frame's height (small, far road users
     are the ones detectors miss; about a quarter of all visible road users missed on the ``learning`` clips),
     ``false_positives=1`` per step scored at most 0.6 against real scores in (0.5, 1] (so ``min_score=0.5``
-    removes most of them and no real box), ``jitter=0.08`` and ``swap_rate=0.1`` (about three ID switches in a
-    30-step clip).
+    removes most of them and no real box), ``jitter=0.08`` and ``swap_rate=0.1`` (about two ID switches in a
+    30-step clip, one in ten steps that show two detections or more).
     """
 
     source: str = "synthetic"

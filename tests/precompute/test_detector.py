@@ -176,3 +176,18 @@ def test_simulated_boxes_get_their_features_and_other_rates_are_refused(tiny_roo
     other = config(tiny_root, tiny_saliency, tmp_path / "sim", **{**rates, "miss_rate": 0.3})
     with pytest.raises(PreflightError, match=r"features made with other settings \(boxes differ\)"):
         write_features(other)
+
+
+def test_the_learning_detector_preset_composes_with_valid_rates():
+    from hydra import compose, initialize_config_dir
+
+    from drive.cli._hydra import to_schema
+    from drive.cli.features import CONFIGS
+    from drive.precompute.detector import detector_problems
+
+    with initialize_config_dir(config_dir=CONFIGS, version_base="1.3"):
+        cfg = to_schema(FeaturesConfig, compose("features_learning_detector"))
+        plain = to_schema(FeaturesConfig, compose("features_learning"))
+    assert cfg.out == "data/features/learning_detector" and cfg.boxes.source == "simulated"
+    assert cfg.data == plain.data and cfg.saliency == plain.saliency and cfg.boxes.max_objects == 19
+    assert cfg.boxes.simulated.miss_rate > 0 and not detector_problems(cfg.boxes.simulated)
