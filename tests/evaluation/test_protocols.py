@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from drive.evaluation.protocols import PROTOCOLS, describe, evaluate
+from drive.evaluation.protocols.introsort import classic_argsort
 
 ALL = ("corrected", "drive2021", "ustring2020", "dsa2016")
 
@@ -140,7 +141,9 @@ def test_ustring2020_dataset_a():
     # TTA@R80: |R - 0.8| = 0.47, 0.13, 0.2 -> R = 2/3, Time 1/2 -> 1.5 s. P@R80: first R >= 0.8 is 1 -> 3/5.
     result = evaluate(A, A_LABELS, A_TOAS, A_FPS, protocol="ustring2020")
     check(result, {"ap": Fr(23, 30), "mtta": 2.0, "tta_r80": 1.5, "p_at_r80": Fr(3, 5)})
-    assert set(result) == {"protocol", "n_videos", "n_positives", "ap", "mtta", "tta_r80", "p_at_r80"}
+    assert set(result) == {"protocol", "n_videos", "n_positives", "ap", "mtta", "tta_r80", "p_at_r80",
+                           "n_negative_tps"}
+    assert result["n_negative_tps"] == 0  # the smallest score is 0.05: no negative is a TP
 
 
 def test_ustring2020_last_group_point_is_the_reference_argsort_pick():
@@ -197,7 +200,8 @@ def test_ustring2020_last_group_point_is_the_reference_argsort_pick():
 
 
 def test_dsa2016_dataset_a():
-    # toa ignored; every clip cut to 90 steps (all 6 here); thresholds = the distinct values 0.05 ... 0.95.
+    # toa ignored; every clip cut to 90 steps (all 6 here); thresholds = the 30 values, one row each, ascending:
+    # rows 0-1 0.05, 2-8 0.15, 9-15 0.25, 16-19 0.35, 20-21 0.45, 22-23 0.65, 24-25 0.75, 26-27 0.85, 28-29 0.95.
     # Positive maxima 0.95 (v0), 0.35 (v1), 0.95 (v2); negative maxima 0.65, 0.45.
     # First step >= th: v0 0/1/2/3/4 for th <= 0.15/0.25/0.65/0.85/0.95; v1 0/1/2/3 for 0.05/0.15/0.25/0.35;
     # v2 0/1/2/3/4 for <= 0.25/0.35/0.45/0.75/0.95.
@@ -211,15 +215,21 @@ def test_dsa2016_dataset_a():
     #   0.75   2   2     1     2/3   3 - 3                87/90
     #   0.85   2   2     1     2/3   3 - 4                86.5/90
     #   0.95   2   2     1     2/3   4 - 4                86/90
-    # Groups: R 2/3 -> P 1, Time 88/90; R 1 (last, first point th = 0.05) -> P 3/5, Time 1.
-    # AP = 1 * 2/3 + (1 + 3/5)/2 * 1/3 = 14/15; mTTA = (88/90 + 1)/2 * 5 s = 89/18 s;
+    # Rows 0-19 have R = 1, rows 20-29 R = 2/3. The classic introsort (30 > 16 rows: one partition) takes the
+    # median of rows 0, 14, 29 as pivot (R = 1, row 0 after the compare-and-swaps), swaps positions 1-13 with
+    # 27-15 pairwise and puts the pivot at 15; the left part (rows 29, 27 ... 20, 19 ... 15, 28) is insertion-sorted
+    # (stable), so row 19 (th = 0.35) is the first R = 1 row; a stable sort would give row 0 (th = 0.05).
+    recall_rows = np.where(np.arange(30) < 20, 1.0, 2 / 3)
+    assert classic_argsort(recall_rows)[10] == 19 and recall_rows[classic_argsort(recall_rows)[9]] == 2 / 3
+    # Groups: R 2/3 -> P 1, Time 88/90; R 1 (last, its first row th = 0.35) -> P 3/5, Time 88/90.
+    # AP = 1 * 2/3 + (1 + 3/5)/2 * 1/3 = 14/15; mTTA = (88/90 + 88/90)/2 * 5 s = 44/9 s;
     # TTA@R80: |2/3 - 0.8| = 0.13 < 0.2 -> 88/90 * 5 = 44/9 s.
     result = evaluate(A, A_LABELS, A_TOAS, A_FPS, protocol="dsa2016")
-    check(result, {"ap": Fr(14, 15), "mtta": Fr(89, 18), "tta_r80": Fr(44, 9)})
-    # With n_frames=6, total_seconds=3: the R 2/3 group's best Time is at th = 0.45, 1 - 2/6 = 2/3; R 1 keeps 1.
-    # mTTA = (2/3 + 1)/2 * 3 = 2.5 s, TTA@R80 = 2/3 * 3 = 2.0 s. AP does not depend on the time scale.
+    check(result, {"ap": Fr(14, 15), "mtta": Fr(44, 9), "tta_r80": Fr(44, 9)})
+    # With n_frames=6, total_seconds=3: the R 2/3 group's best Time is at th = 0.45, 1 - 2/6 = 2/3; R 1 takes
+    # th = 0.35: 1 - (2 + 3 + 1)/(3 * 6) = 2/3. mTTA = 2/3 * 3 = 2.0 s, TTA@R80 = 2.0 s. AP does not depend on it.
     result = evaluate(A, A_LABELS, A_TOAS, A_FPS, protocol="dsa2016", n_frames=6, total_seconds=3.0)
-    check(result, {"ap": Fr(14, 15), "mtta": 2.5, "tta_r80": 2.0})
+    check(result, {"ap": Fr(14, 15), "mtta": 2.0, "tta_r80": 2.0})
     assert set(result) == {"protocol", "n_videos", "n_positives", "ap", "mtta", "tta_r80"}
 
 
@@ -300,12 +310,21 @@ def test_ustring2020_ragged_needs_total_seconds():
 
 
 def test_dsa2016_ragged():
-    # All clips shorter than 90 steps: whole clips. Thresholds 0.05 ... 0.95. Positive maxima 0.95 (v0), 0.65 (v1);
+    # All clips shorter than 90 steps: whole clips, 19 rows. Sorted values: row 0 0.05, 1-5 0.15, 6-7 0.25,
+    # 8-9 0.35, 10-11 0.45, 12 0.55, 13-14 0.65, 15 0.75, 16 0.85, 17-18 0.95. Positive maxima 0.95 (v0), 0.65 (v1);
     # negative maxima 0.35, 0.65. P is 1/2 for th <= 0.35, 2/3 for 0.45-0.65 (R 1), 1 for 0.75-0.95 (R 1/2).
-    # Groups: R 1/2 -> P 1, Time max = 1 (v0 first step 0 up to 0.85); R 1 -> first point th 0.05: P 1/2, Time 1.
-    # AP = 1 * 1/2 + (1 + 1/2)/2 * 1/2 = 7/8. mTTA = 1 * 5 = 5 s. TTA@R80: |1 - 0.8| < |1/2 - 0.8| -> 5 s.
+    # Introsort of the 19 recalls: pivot R = 1 (the median of rows 0, 9, 18), positions 1-8 swapped with 16-9, the
+    # pivot at 9; the left part (rows 18, 16, 15, 14, 13, 12, 11, 10, 17) is insertion-sorted: row 14 (th = 0.65) is
+    # the first R = 1 row.
+    order = classic_argsort(np.where(np.arange(19) < 15, 1.0, 0.5))
+    assert order[:5].tolist() == [18, 16, 15, 17, 14]
+    # Groups: R 1/2 -> P 1, Time max = 1 (v0 first step 0 up to 0.85); R 1 -> th 0.65: P 2/3, Time 1 - (0 + 3)/180.
+    # AP = 1 * 1/2 + (1 + 2/3)/2 * 1/2 = 11/12. mTTA = (1 + 59/60)/2 * 5 = 119/24 s. TTA@R80: |1 - 0.8| <
+    # |1/2 - 0.8| -> 59/60 * 5 = 59/12 s.
     result = evaluate(B, B_LABELS, B_TOAS, B_FPS, protocol="dsa2016")
-    check(result, {"ap": Fr(7, 8), "mtta": 5.0, "tta_r80": 5.0})
+    check(result, {"ap": Fr(11, 12), "mtta": Fr(119, 24), "tta_r80": Fr(59, 12)})
+    # A stable order (what the module did before, and what some machines' np.argsort gives) would take row 0:
+    # P 1/2, Time 1: AP 7/8, mTTA = TTA@R80 = 5 s.
 
 
 def test_dsa2016_negative_on_top_keeps_recall_zero_group_in_ap_only():
@@ -353,8 +372,10 @@ def test_all_zero_scores():
     # survey 3.1): P = 4/4 = 1, R = 4/2 = 2, every first step 0 -> Time 1. Every th > 0 predicts nothing: skipped.
     # AP = 1 * 2 = 2 (> 1!), mTTA = TTA@R80 = 1 * 5/1 s = 5 s, P@R80 = 1.
     check(evaluate(*C_ARGS, protocol="ustring2020"), {"ap": 2.0, "mtta": 5.0, "tta_r80": 5.0, "p_at_r80": 1.0})
-    # dsa2016: the only threshold is 0, same trap: AP 2, Time 1 -> 5 s.
-    check(evaluate(*C_ARGS, protocol="dsa2016"), {"ap": 2.0, "mtta": 5.0, "tta_r80": 5.0})
+    # dsa2016: every threshold is 0, and the reference skips thresholds equal to 0 (`length is not None and
+    # Th == 0`, always true of its length): all 20 rows stay 0, one group R 0, P 0, Time 0: AP 0, mTTA 0, TTA 0.
+    check(evaluate(*C_ARGS, protocol="dsa2016"), {"ap": 0.0, "mtta": 0.0, "tta_r80": 0.0})
+    assert evaluate(*C_ARGS, protocol="ustring2020")["n_negative_tps"] == 2
 
 
 def test_post_onset_versus_pre_accident():
@@ -471,6 +492,11 @@ def synthetic(n, seed, t=8):
 @pytest.mark.parametrize("protocol", ALL)
 def test_bootstrap_interval_contains_point_and_is_json(protocol):
     scores, labels, toas = synthetic(40, 0)
+    if protocol == "dsa2016":
+        # Exact zeros leave dsa2016's skipped rows at 0: a recall-0 group with Time 0 that enters mTTA with weight
+        # 1 / (number of unique recalls), which resamples (with repeated videos, fewer unique recalls) raise; the
+        # point then lies above the interval. Off zero, mTTA is a smooth statistic again.
+        scores = np.maximum(scores, 0.001)
     result = evaluate(scores, labels, toas, 4.0, protocol=protocol, bootstrap=80, seed=1)
     metrics = [k for k in result if f"{k}_ci_low" in result]
     assert metrics and all(k in result for k in ("ap", "mtta"))
@@ -565,6 +591,9 @@ def test_protocols_registry_and_describe():
         ({"protocol": "corrected", "threshold_step": 0.1}, "takes no option threshold_step"),
         ({"protocol": "ustring2020", "threshold_step": 0.0}, "threshold_step"),
         ({"protocol": "dsa2016", "n_frames": 0}, "n_frames"),
+        ({"protocol": "dsa2016", "argsort": "quicksort"}, "argsort must be one of 'introsort', 'numpy'"),
+        ({"protocol": "ustring2020", "argsort": None}, "argsort must be one of"),
+        ({"protocol": "drive2021", "argsort": "numpy"}, "takes no option argsort"),
         ({"bootstrap": -1}, "bootstrap"),
         ({"scores": [A[0], A[1], A[2], A[3], np.zeros((2, 3))]}, "must be 1-D"),
         ({"scores": [A[0], A[1], A[2], A[3], np.array([])]}, "no step"),

@@ -4,13 +4,17 @@ The transcription below follows the reference statement by statement (its zero-i
 number of evaluated frames, its ``continue`` branches, ``np.argsort`` with the default kind, the dropped first unique
 recall, the last group's first point), with names of its own. Negatives carry toa = T + 1, as UString's loaders set.
 The dumps are sized like real data: fewer kept thresholds than evaluated frames, so the reference neither fails nor
-drops a real point.
+drops a real point. In this process NumPy sorts with whatever SIMD sort it finds, so the protocol is asked for
+``argsort="numpy"``; the classic order (the default) is checked in ``test_reference_tie_order``.
 """
 
 import numpy as np
 import pytest
 
 from drive.evaluation.protocols import evaluate
+from tests.tolerance import assert_close_to_scale
+
+REL = 1e-12  # float rounding of sums taken in another order, relative to the values' scale
 
 
 def transcribed_evaluation(pred, labels, toa, fps):
@@ -103,14 +107,20 @@ DUMPS = [
 ]
 
 
+def reference_toas(scores, labels, toa):
+    """The toas UString's loaders give its evaluation: a positive's accident step, T + 1 for a negative."""
+    return np.where(labels == 1, toa, scores.shape[1] + 1)
+
+
+def assert_ustring_matches(result, reference, what):
+    actual = (result["ap"], result["mtta"], result["tta_r80"], result["p_at_r80"])
+    assert_close_to_scale(actual, reference, REL, what)
+
+
 @pytest.mark.parametrize("dump", DUMPS, ids=[f"seed{d['seed']}" for d in DUMPS])
-def test_ustring2020_matches_transcribed_reference(dump):
+def test_ustring2020_matches_transcribed_reference_with_this_numpy(dump):
     scores, labels, toa = random_dump(**dump)
     fps = 20.0
-    toa_reference = np.where(labels == 1, toa, scores.shape[1] + 1)  # UString's loaders: negatives T + 1
-    ap, mtta, tta_r80, p_r80 = transcribed_evaluation(scores, labels, toa_reference, fps)
-    result = evaluate(scores, labels, toa, fps, protocol="ustring2020")
-    assert result["ap"] == pytest.approx(ap, abs=1e-9)
-    assert result["mtta"] == pytest.approx(mtta, abs=1e-9)
-    assert result["tta_r80"] == pytest.approx(tta_r80, abs=1e-9)
-    assert result["p_at_r80"] == pytest.approx(p_r80, abs=1e-9)
+    reference = transcribed_evaluation(scores, labels, reference_toas(scores, labels, toa), fps)
+    result = evaluate(scores, labels, toa, fps, protocol="ustring2020", argsort="numpy")
+    assert_ustring_matches(result, reference, f"ustring2020 {dump}")

@@ -10,6 +10,10 @@ so the numbers of one paper cannot be compared with another's. This module compu
 * ``"ustring2020"``: ``evaluation()`` of UString (``src/eval_tools.py``), with DSTA's ``evaluation_P_R80``.
 * ``"dsa2016"``: ``evaluation()`` of the original DSA-RNN (``accident.py``).
 
+Both of these sort their points with NumPy's unstable default ``argsort``, whose tie order decides their last
+point; by default it is reproduced with a port of NumPy's classic introsort (``introsort``), what the published
+numbers' NumPy computed, on any machine (option ``argsort="numpy"``: this process's ``np.argsort`` instead).
+
 Each protocol is a module of this package (``corrected``, ``drive2021``, ``ustring2020``, ``dsa2016``) holding its
 written-out definition and its computation; what they share is in ``common``. ``describe(name)`` returns a
 protocol's definition; ``PROTOCOLS`` maps each name to a function with the signature of ``evaluate`` less
@@ -58,6 +62,8 @@ NaN). Keys (which protocol reports which is in each protocol's definition):
 ``p05``, ``r05``          precision and recall at threshold 0.5
 ``fixation_distance``     mean Euclidean fixation error (present when at least one video has a valid frame)
 ``n_fixation_videos``     number of videos with at least one valid ground-truth fixation (when fixations given)
+``n_negative_tps``        negatives counted as true positives at threshold 0 (``ustring2020``; recall exceeds 1
+                          when it is not 0)
 ========================= ===========================================================================
 
 Bootstrap: with ``bootstrap=B > 0`` every metric ``m`` also gets ``m_ci_low`` / ``m_ci_high``, the 2.5 and 97.5
@@ -156,8 +162,9 @@ def evaluate(
         gt_fixation_mask: optional (N, T) bool (or per-clip (T_i,)), True where the ground truth is valid.
         bootstrap: number B of bootstrap resamples of the videos (0: none).
         seed: seed of ``numpy.random.default_rng`` for the resamples.
-        **options: protocol options (``corrected``: ``fpr``; ``ustring2020``: ``threshold_step``,
-            ``total_seconds``; ``dsa2016``: ``n_frames``, ``total_seconds``); any other name raises ``ValueError``.
+        **options: protocol options (``corrected``: ``fpr``, ``negatives``; ``ustring2020``: ``threshold_step``,
+            ``total_seconds``, ``argsort``; ``dsa2016``: ``n_frames``, ``total_seconds``, ``argsort``); any other
+            name, or a value out of range, raises ``ValueError``.
 
     Returns:
         A flat, JSON-serialisable dict (no NaN): ``protocol``, ``n_videos``, ``n_positives`` and the protocol's

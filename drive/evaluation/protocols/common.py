@@ -11,9 +11,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .introsort import classic_argsort
+
 Metrics = dict[str, Any]
 
-_COUNT_KEYS = frozenset({"protocol", "n_videos", "n_positives", "n_fixation_videos"})
+_COUNT_KEYS = frozenset({"protocol", "n_videos", "n_positives", "n_fixation_videos", "n_negative_tps"})
 _R80 = 0.8
 
 
@@ -221,6 +223,8 @@ def _resolve_options(protocol: str, options: dict[str, Any]) -> dict[str, Any]:
         if isinstance(fpr, bool) or not isinstance(fpr, (int, float)) or not 0 < fpr < 1:
             raise ValueError(f"fpr must be a number in (0, 1) (a fraction of the negative clips), got {fpr!r}")
         opts["fpr"] = float(fpr)
+    if "argsort" in opts and opts["argsort"] not in ARGSORT_CHOICES:
+        raise ValueError(f"argsort must be one of {', '.join(map(repr, ARGSORT_CHOICES))}, got {opts['argsort']!r}")
     if "n_frames" in opts:
         nf = opts["n_frames"]
         if isinstance(nf, bool) or not isinstance(nf, (int, np.integer)) or nf < 1:
@@ -262,15 +266,19 @@ def _reference_curve(
     time: np.ndarray | None,
     *,
     drop_smallest_recall: bool,
-    stable: bool = True,
+    sort: str = "stable",
 ) -> _ReferenceCurve:
     """The unique-recall grouping and trapezoid area shared by DSA-RNN, UString/DSTA and DRIVE.
 
-    Points are sorted by recall. With ``stable`` (drive2021, dsa2016) the sort is stable, so ties stay in threshold
-    order (ascending) and the last group's "first element" is the lowest threshold at the largest recall. The
-    references call ``np.argsort`` with its default kind, which is not stable and whose tie order NumPy does not
-    specify (it depends on the NumPy version and the CPU's SIMD sort); ``stable=False`` makes that very call, so on
-    the reference's own array (ustring2020 passes it) the same tied element comes first.
+    Points are sorted by recall, and ``sort`` says how ties are ordered, which decides the last group's "first
+    element" (below). The references call ``np.argsort`` with its default kind, which is not stable:
+
+    * ``"stable"``: ties stay in the order given (threshold order); drive2021, whose 11 points NumPy's classic sort
+      orders by insertion sort, which is stable.
+    * ``"introsort"``: NumPy's classic introsort (:func:`.introsort.classic_argsort`), the order the references'
+      NumPy (1.16, no SIMD sort) gave, on any machine.
+    * ``"numpy"``: this process's ``np.argsort`` (default kind), whose tie order depends on the NumPy version and
+      on the CPU (NumPy 2.x sorts with AVX2 / AVX-512 where it finds them).
 
     * Group the points by unique recall (``np.unique(..., return_index=True)`` gives each group's first index).
     * ``drop_smallest_recall`` (DRIVE, B22; UString for its zero rows): remove the smallest unique recall unless it
@@ -279,7 +287,14 @@ def _reference_curve(
       first point's values only (B22; the same code in UString and DSA-RNN).
     * AP = P_0 * R_0 (if R_0 != 0) + sum over i >= 1 of (P_{i-1} + P_i) / 2 * (R_i - R_{i-1}); no extension to R = 1.
     """
-    order = np.argsort(recall, kind="stable") if stable else np.argsort(recall)  # the references' default kind
+    if sort == "stable":
+        order = np.argsort(recall, kind="stable")
+    elif sort == "introsort":
+        order = classic_argsort(recall)
+    elif sort == "numpy":
+        order = np.argsort(recall)  # the default kind, as the references call it, on this NumPy and CPU
+    else:  # pragma: no cover - the options are validated before
+        raise ValueError(f"unknown sort {sort!r}")
     p, r = precision[order], recall[order]
     t = None if time is None else time[order]
     _, first = np.unique(r, return_index=True)
@@ -338,9 +353,13 @@ def _fixation_distance(data: _Clips, rule: str) -> Metrics:
 #: How ``corrected`` scores a negative clip: all of it, or a window matched to the positives' pre-accident lengths.
 NEGATIVE_WINDOWS = ("whole", "matched")
 
+#: How ``ustring2020`` and ``dsa2016`` order the tied recalls of their reference's unstable ``np.argsort``: NumPy's
+#: classic introsort, ported (the published environment's order, on any machine), or this process's ``np.argsort``.
+ARGSORT_CHOICES = ("introsort", "numpy")
+
 _OPTIONS: dict[str, dict[str, Any]] = {
     "corrected": {"fpr": 0.1, "negatives": "matched"},
     "drive2021": {},
-    "ustring2020": {"threshold_step": 0.001, "total_seconds": None},
-    "dsa2016": {"n_frames": 90, "total_seconds": 5.0},
+    "ustring2020": {"threshold_step": 0.001, "total_seconds": None, "argsort": "introsort"},
+    "dsa2016": {"n_frames": 90, "total_seconds": 5.0, "argsort": "introsort"},
 }

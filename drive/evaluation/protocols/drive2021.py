@@ -28,6 +28,10 @@ DEFINITION = """Protocol "drive2021": what the DRIVE reference test (main_sac.py
       one (B22, even when it is not 0), each group takes its maximum precision except the **last group, which takes
       its first point's precision** (B22; with the stable order the lowest threshold, i.e. the lowest precision at
       the largest recall). AP = P_0 R_0 (if R_0 != 0) + trapezoids; the curve is **not extended to R = 1** (B22).
+      The reference sorts with ``np.argsort``'s default kind, which is not stable; but NumPy's classic introsort
+      insertion-sorts 16 elements or fewer, which is stable, so on the reference's 11 points the stable order is
+      the one it gets without SIMD sorts (NumPy 1.x, or 2.x on a CPU without them). On NumPy 2.x with AVX2 or
+      AVX-512, ``np.argsort`` sorts with SIMD networks and the reference's own AP can come out otherwise.
     * ``p05``, ``r05``: the same frame-level P and R at the single threshold 0.5 (0 when undefined).
     * ``auc_video`` (``evaluation_auc_scores(pos_only=True)``): ``roc_auc_score`` of the video scores; a positive's
       score is the max over its frames from toa on, a **negative's score is its last frame's score only** (B8:

@@ -29,13 +29,22 @@ DEFINITION = """Protocol "ustring2020": ``evaluation()`` of UString/DSTA (``src/
       by unique recall, and the first group (the zero rows) is dropped. Each group takes the maximum P and Time;
       the **last group takes the P and Time of its point that the sort puts first**. That sort is not stable: among
       the tied recalls of the last group its first point is generally not the lowest threshold, and which one it
-      is depends on NumPy's sort (its version and the CPU's SIMD sort). The same call is made on the same array,
-      so the numbers are the reference's on the same NumPy and machine (and vary across them as the reference's
-      do). AP = P_0 R_0 + trapezoids, not extended to R = 1.
+      is depends on the sort's tie order. The option ``argsort`` says whose order:
+
+      - ``"introsort"`` (default): NumPy's classic introsort, ported to Python (module ``introsort`` of this
+        package), which is what NumPy 1.16 (the published numbers' environment, without SIMD sorts) computes,
+        and NumPy 2.x too where it has no SIMD sort. The same on every machine.
+      - ``"numpy"``: this process's ``np.argsort`` on the reference's very array: the reference's numbers on the
+        same NumPy and CPU. NumPy 2.x on an x86 CPU with AVX2 or AVX-512 sorts with SIMD sorting networks, whose
+        tie order differs, so this varies across machines as the reference itself does.
+
+      AP = P_0 R_0 + trapezoids, not extended to R = 1.
     * ``ap``: that area. ``mtta``: mean Time over the unique-recall points times total_seconds (the whole clip
       length, not toa/fps: the survey's scale error). ``tta_r80``: Time at the recall nearest 0.8 (argmin
       |R - 0.8|, the lower recall on a tie, no interpolation) times total_seconds. ``p_at_r80`` (DSTA
       ``evaluation_P_R80``): P at the **first** unique recall >= 0.8.
+    * ``n_negative_tps`` (a count, not a metric): how many negatives counted as TPs at threshold 0, i.e. the number
+      of negatives when the smallest score is exactly 0 (recall then exceeds 1 and AP can too), else 0.
 
     Choices where the code leaves the outcome open or fails, documented here:
 
@@ -47,7 +56,8 @@ DEFINITION = """Protocol "ustring2020": ``evaluation()`` of UString/DSTA (``src/
     * A positive with toa = 0 makes the reference's ``np.min`` of an empty slice fail; here it just has no frame.
     * ``p_at_r80`` is 0 when no recall reaches 0.8 (DSTA raises IndexError). If no threshold is kept at all
       (impossible with both classes present), every metric is 0.
-    * Options: ``threshold_step`` (default 0.001), ``total_seconds`` (default T / fps).
+    * Options: ``threshold_step`` (default 0.001), ``total_seconds`` (default T / fps), ``argsort`` (default
+      ``"introsort"``, or ``"numpy"``).
     """
 
 
@@ -84,7 +94,9 @@ def _ustring2020(data: _Clips, opts: dict[str, Any]) -> Metrics:
     # Thresholds with no predicted positive, or with no TP video, are skipped (`continue`).
     kept = (predicted > 0) & (tp > 0)
     if not np.any(kept):
-        return {"ap": 0.0, "mtta": 0.0, "tta_r80": 0.0, "p_at_r80": 0.0}
+        return {"ap": 0.0, "mtta": 0.0, "tta_r80": 0.0, "p_at_r80": 0.0, "n_negative_tps": 0}
+    # Negatives that count as TPs (only at th = 0): these make recall exceed 1.
+    n_negative_tps = int(np.max(np.where(kept, (tp_video & ~pos[:, None]).sum(axis=0), 0)))
     n_pos = int(pos.sum())
     precision = tp[kept] / predicted[kept]
     recall = tp[kept] / n_pos  # can exceed 1 when negatives count as TPs (th = 0)
@@ -93,7 +105,7 @@ def _ustring2020(data: _Clips, opts: dict[str, Any]) -> Metrics:
     # The reference writes the kept points, in threshold order, into zero-initialised arrays with one row per
     # evaluated frame, sorts them with np.argsort's default (unstable) kind and drops the first unique recall, i.e.
     # the zero rows (every kept point has recall > 0). The tie order of that sort decides which point the last
-    # group takes, so the same array is rebuilt and the same call made. When there are not more frames than kept
+    # group takes, so the same array is rebuilt and sorted as the option says. When there are not more frames than kept
     # points the reference fails or drops a real point; there the points are used as they are, ordered stably.
     n_frames = int(sum(e.size for e in evaluated))
     n_kept = precision.size
@@ -104,7 +116,8 @@ def _ustring2020(data: _Clips, opts: dict[str, Any]) -> Metrics:
             out[:n_kept] = values
             return out
 
-        curve = _reference_curve(rows(precision), rows(recall), rows(time), drop_smallest_recall=True, stable=False)
+        curve = _reference_curve(rows(precision), rows(recall), rows(time), drop_smallest_recall=True,
+                                 sort=opts["argsort"])
     else:
         curve = _reference_curve(precision, recall, time, drop_smallest_recall=False)
     assert curve.time is not None
@@ -112,4 +125,4 @@ def _ustring2020(data: _Clips, opts: dict[str, Any]) -> Metrics:
     tta_r80 = float(curve.time[_nearest_to_r80(curve.recall)]) * total_seconds
     reach = np.flatnonzero(curve.recall >= _R80)  # DSTA: precision at the FIRST unique recall >= 0.8
     p_at_r80 = float(curve.precision[reach[0]]) if reach.size else 0.0
-    return {"ap": curve.ap, "mtta": mtta, "tta_r80": tta_r80, "p_at_r80": p_at_r80}
+    return {"ap": curve.ap, "mtta": mtta, "tta_r80": tta_r80, "p_at_r80": p_at_r80, "n_negative_tps": n_negative_tps}
