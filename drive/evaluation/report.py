@@ -99,8 +99,24 @@ def evaluate_dump(dump: dict, protocols: list[str], baselines: list[str] = (), b
     return results
 
 
+def recall_note(protocol_results: dict[str, dict]) -> str | None:
+    """The note under a protocol's table when some systems' recall exceeded 1 ({system: metrics}), else None.
+
+    Under ``ustring2020`` a scorer whose smallest score is exactly 0 (the all-negative baseline, the oracles) gets
+    a first threshold of 0, at which ``score * label >= 0`` makes every negative a true positive: recall is then
+    above 1, and AP, the area under that curve, can be too (2 for the all-negative scorer on a balanced set). The
+    protocol counts those negatives in ``n_negative_tps``."""
+    over = [system for system, metrics in protocol_results.items() if metrics.get("n_negative_tps", 0) > 0]
+    if not over:
+        return None
+    return (f"Recall exceeds 1 for {', '.join(over)}: the smallest score is exactly 0, so the first threshold is 0 "
+            "and every negative counts as a true positive there (the reference code's `score * label >= 0`); AP "
+            "can exceed 1.")
+
+
 def markdown(results: dict[str, dict[str, dict]]) -> str:
-    """One table per protocol: a row per metric, a column per system."""
+    """One table per protocol: a row per metric, a column per system; under it a note naming the systems whose
+    recall exceeded 1, if any (:func:`recall_note`)."""
     blocks = []
     systems = list(results)
     for protocol in next(iter(results.values())):
@@ -113,6 +129,9 @@ def markdown(results: dict[str, dict[str, dict]]) -> str:
                 value = results[system][protocol].get(key)
                 cells.append("" if value is None else f"{value:.4g}")
             lines.append(f"| {key} | " + " | ".join(cells) + " |")
+        note = recall_note({system: results[system][protocol] for system in systems})
+        if note:
+            lines += ["", note]
         blocks.append("\n".join(lines))
     return "\n\n".join(blocks) + "\n"
 

@@ -111,3 +111,27 @@ def test_drive_eval_scores_negatives_on_matched_windows_when_asked(tmp_path):
     direct = evaluate(data["scores"], data["labels"], data["toas"], data["fps"], protocol="corrected",
                       negatives="matched")
     assert results["model"]["corrected"]["auc_video"] == pytest.approx(direct["auc_video"])
+
+
+def test_drive_eval_notes_a_recall_above_one_under_its_table(tmp_path, capsys):
+    # Equal lengths (ustring2020 scales time by T / fps). The all-negative baseline scores 0 everywhere and the
+    # oracle scores exp(-inf) = 0 on the negatives: their smallest score is exactly 0, so under ustring2020 the
+    # first threshold is 0, every negative is a TP there and recall is 2 (2 positives, 2 negatives). The model's
+    # and the random scores are above 0; dsa2016 skips a threshold of 0, so its table has no note.
+    data = played()
+    data["scores"] = [np.resize(s, 6) for s in data["scores"]]
+    data["risk"] = [np.resize(r, 6) for r in data["risk"]]
+    for key in ("fixations", "gt_fixations", "gt_fixation_mask"):
+        data[key] = [np.resize(f, (6, *np.shape(f)[1:])) for f in data[key]]
+    save_scores(tmp_path / "test_scores.npz", data)
+    assert eval_main([str(tmp_path / "test_scores.npz"), "--protocols", "ustring2020", "dsa2016",
+                      "--out", str(tmp_path / "eval")]) == 0
+    printed = capsys.readouterr().out
+    results = json.loads((tmp_path / "eval" / "metrics.json").read_text())
+    assert results["all_negative"]["ustring2020"]["ap"] == 2.0  # P 1 at R 2, the only point
+    assert [s for s in results if results[s]["ustring2020"]["n_negative_tps"] > 0] == ["all_negative", "oracle"]
+    ustring_table, dsa_table = printed.split("### `dsa2016`")
+    note = "Recall exceeds 1 for all_negative, oracle: the smallest score is exactly 0"
+    assert note in ustring_table and "Recall exceeds 1" not in dsa_table
+    assert ustring_table.index("| ap |") < ustring_table.index(note)  # under the table
+    assert note in (tmp_path / "eval" / "metrics.md").read_text()
