@@ -184,19 +184,23 @@ def test_ustring2020_last_group_point_is_the_reference_argsort_pick():
     time_rows = [Fr(1), Fr(7, 8), Fr(5, 8), Fr(1, 2)]
     # np.argsort(Recall) (default kind) puts the 13 zero rows first, then rows 4-6 (R = 1/2), then rows 0-3 (R = 1).
     # np.unique(..., return_index=1)[1][1:] drops the zero group. Group R = 1/2 takes its max: P 1, Time 1/2.
-    # The last group (R = 1) takes its FIRST row in argsort order. The default sort is not stable and its tie order
-    # is NumPy's (SIMD sorting networks on recent x86 CPUs), so the test asks it, on the reference's very array,
-    # exactly as the reference does. A stable order would give row 0 (P 1/2, Time 1); on AVX-512 it is row 3.
-    last = int(np.argsort(recall_rows)[13 + 3])
-    assert last in (0, 1, 2, 3)
-    p_last, t_last = precision_rows[last], time_rows[last]
-    # AP = P_0 R_0 + (P_0 + P_1)/2 (R_1 - R_0) = 1 * 1/2 + (1 + p_last)/2 * 1/2 (row 3: 11/12; row 0: 7/8).
-    ap = Fr(1, 2) + (1 + p_last) / 2 * Fr(1, 2)
-    # mTTA = mean(1/2, t_last) * 3 s (row 3: 1.5 s; row 0: 2.25 s).
-    mtta = (Fr(1, 2) + t_last) / 2 * 3
-    # TTA@R80: |1/2 - 0.8| = 0.3 > |1 - 0.8| = 0.2 -> R = 1: t_last * 3 s. P@R80: first R >= 0.8 is 1 -> p_last.
-    result = evaluate(scores, [1, 1, 0, 0], [4, 4, -1, -1], 2.0, protocol="ustring2020")
-    check(result, {"ap": ap, "mtta": mtta, "tta_r80": t_last * 3, "p_at_r80": p_last})
+    # The last group (R = 1) takes its FIRST row in argsort order, and the default sort is not stable.
+    # The classic introsort (argsort="introsort", the default): pivot R = 0 (the median of rows 0, 9, 19: row 19),
+    # positions 1-8 swapped with 17-10, the pivot at 9; the right part (rows 8, 7, 6, 5, 4, 3, 2, 1, 18, 0) is
+    # insertion-sorted (stable): zeros 8, 7, 18, halves 6, 5, 4, ones 3, 2, 1, 0. So row 3 comes first.
+    assert classic_argsort(recall_rows)[13 + 3] == 3
+    # argsort="numpy" asks this NumPy on the reference's very array, as the reference does: its tie order is NumPy's
+    # (SIMD sorting networks on recent x86 CPUs). A stable order would give row 0 (P 1/2, Time 1).
+    for argsort, last in (("introsort", 3), ("numpy", int(np.argsort(recall_rows)[13 + 3]))):
+        assert last in (0, 1, 2, 3)
+        p_last, t_last = precision_rows[last], time_rows[last]
+        # AP = P_0 R_0 + (P_0 + P_1)/2 (R_1 - R_0) = 1 * 1/2 + (1 + p_last)/2 * 1/2 (row 3: 11/12; row 0: 7/8).
+        ap = Fr(1, 2) + (1 + p_last) / 2 * Fr(1, 2)
+        # mTTA = mean(1/2, t_last) * 3 s (row 3: 1.5 s; row 0: 2.25 s).
+        mtta = (Fr(1, 2) + t_last) / 2 * 3
+        # TTA@R80: |1/2 - 0.8| = 0.3 > |1 - 0.8| = 0.2 -> R = 1: t_last * 3 s. P@R80: first R >= 0.8 is 1 -> p_last.
+        result = evaluate(scores, [1, 1, 0, 0], [4, 4, -1, -1], 2.0, protocol="ustring2020", argsort=argsort)
+        check(result, {"ap": ap, "mtta": mtta, "tta_r80": t_last * 3, "p_at_r80": p_last})
 
 
 def test_dsa2016_dataset_a():
