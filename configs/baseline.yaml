@@ -4,10 +4,11 @@
 #   drive-train-baseline baseline=dsa train.epochs=30 seed=1
 #   drive-train-baseline baseline=dsta baseline.fusion=score
 #   drive-train-baseline -m baseline=dsa,adalea,ustring,dsta seed=0,1,2
+#   drive-train-baseline baseline=dsta_reference     # DSTA as its code builds and trains it (docs/baselines.md)
 defaults:
   - baseline_schema    # the structured schema (drive.training.anticipators.BaselineRunConfig)
-  - baseline: ustring  # dsa | adalea | ustring | dsta
-  - _self_
+  - _self_             # before the model: a *_reference preset sets the reference's training schedule too
+  - baseline: ustring  # dsa | adalea | ustring | dsta, or dsa_reference | adalea_reference | ustring_reference | dsta_reference
 
 seed: 0
 device: auto
@@ -27,6 +28,12 @@ train:
   epochs: 20
   batch_clips: 10
   lr: 1.0e-3
+  grad_clip: 10.0
+  scheduler: none      # none | plateau (ReduceLROnPlateau on train.plateau_on at the epoch's last batch)
+  plateau_factor: 0.5
+  plateau_patience: 5
+  plateau_on: loss
+  drop_last: false
   protocol: corrected
   select_metric: auc_video
   keep_checkpoints: 2

@@ -16,16 +16,33 @@ from .dsta import DSTA
 from .losses import accident_scores, earliness_weight, exponential_loss
 from .ustring import UString
 
-__all__ = ["NAMES", "DSA", "DSTA", "BaselineConfig", "FeatureBatch", "UString", "accident_scores",
+__all__ = ["NAMES", "PER_FRAME_INDEX", "DSA", "DSTA", "BaselineConfig", "FeatureBatch", "UString", "accident_scores",
            "build_baseline", "collate_features", "config_problems", "earliness_weight", "exponential_loss",
-           "object_mask"]
+           "loss_terms", "object_mask"]
 
 MODELS = {"dsa": DSA, "adalea": DSA, "ustring": UString, "dsta": DSTA}
 
 
-def build_baseline(cfg: BaselineConfig, feature_dim: int, num_objects: int) -> nn.Module:
-    """The model ``cfg.name`` names, for features of width ``feature_dim`` with ``num_objects`` object slots."""
+def loss_terms(cfg: BaselineConfig) -> tuple[str, ...]:
+    """The keys of ``model.losses(...)`` for the model ``cfg`` builds (``loss`` is the weighted total)."""
+    if cfg.name in ("dsa", "adalea"):
+        return ("exp", "loss")
+    if cfg.name == "dsta":
+        return ("exp", "video", *(("exp_frame",) if cfg.fusion == "score" else ()), "loss")
+    return ("exp", "video", "kl", "ranking", *(("log_posterior",) if cfg.reference else ()), "loss")
+
+
+#: the models whose reference code learns one weight per frame index (they need the clips' length to be built)
+PER_FRAME_INDEX = ("ustring", "dsta")
+
+
+def build_baseline(cfg: BaselineConfig, feature_dim: int, num_objects: int,
+                   num_frames: int | None = None) -> nn.Module:
+    """The model ``cfg.name`` names, for features of width ``feature_dim`` with ``num_objects`` object slots;
+    ``num_frames`` (the clips' length) is needed by the reference UString and DSTA only."""
     problems = config_problems(cfg)
     if problems:
         raise ValueError("; ".join(problems))
+    if cfg.name in PER_FRAME_INDEX:
+        return MODELS[cfg.name](feature_dim, num_objects, cfg, num_frames=num_frames)
     return MODELS[cfg.name](feature_dim, num_objects, cfg)

@@ -21,6 +21,8 @@ class FeatureBatch:
         toa: (B,) float32 accident step of positives; for negatives the clip length + 1 (UString's convention, so
             the earliness weight never applies to them).
         fps: (B,) float32 steps per second.
+        frame_size: (B, 2) float32 (H, W) pixels the boxes were normalised by (the reference UString graph reads
+            boxes in pixels); None when unknown.
     """
 
     features: torch.Tensor
@@ -30,13 +32,23 @@ class FeatureBatch:
     labels: torch.Tensor
     toa: torch.Tensor
     fps: torch.Tensor
+    frame_size: torch.Tensor | None = None
 
     @property
     def size(self) -> int:
         return len(self.labels)
 
     def to(self, device) -> FeatureBatch:
-        return FeatureBatch(*(getattr(self, name).to(device) for name in self.__dataclass_fields__))
+        return FeatureBatch(*(None if getattr(self, name) is None else getattr(self, name).to(device)
+                              for name in self.__dataclass_fields__))
+
+    def pixel_boxes(self) -> torch.Tensor:
+        """(B, T, N, 4) boxes in pixels (x1, y1, x2, y2); needs ``frame_size``."""
+        if self.frame_size is None:
+            raise ValueError("this batch has no frame_size, so its boxes cannot be put back in pixels")
+        height, width = self.frame_size[:, 0], self.frame_size[:, 1]
+        scale = torch.stack([width, height, width, height], dim=-1)  # (B, 4)
+        return self.boxes * scale[:, None, None, :]
 
 
 def object_mask(detections: np.ndarray | None, features: np.ndarray) -> np.ndarray:
@@ -76,4 +88,5 @@ def collate_features(clips: list[dict]) -> FeatureBatch:
     return FeatureBatch(
         torch.from_numpy(features), torch.from_numpy(boxes), torch.from_numpy(objects), torch.from_numpy(mask),
         torch.tensor([c["label"] for c in clips], dtype=torch.int64), torch.from_numpy(toa),
-        torch.tensor([c["fps"] for c in clips], dtype=torch.float32))
+        torch.tensor([c["fps"] for c in clips], dtype=torch.float32),
+        torch.tensor([tuple(c["frame_size"]) for c in clips], dtype=torch.float32))

@@ -46,6 +46,10 @@ class BaselineConfig:
     """dsta: "none", or "score" to average the object branch's score with a frame-only branch's (late fusion)."""
     fusion_weight: float = 0.5
     """dsta with fusion=score: weight of the object branch's score (the frame branch gets 1 - it)."""
+    reference: bool = False
+    """Build the network and loss as the model's reference code does, its bugs included where they change numbers
+    (docs/baselines.md lists every point with the reference's file and line); false: the corrected model. The
+    ``baseline=<name>_reference`` presets also set the reference's widths and training schedule."""
 
 
 #: The knobs that only some models read; the others read every field. A knob set for a model that does not read
@@ -91,4 +95,23 @@ def config_problems(cfg: BaselineConfig) -> list[str]:
         problems.append(f"baseline.fusion={cfg.fusion!r} is unknown; choose one of {', '.join(FUSIONS)}")
     if not 0 <= cfg.fusion_weight <= 1:
         problems.append(f"baseline.fusion_weight={cfg.fusion_weight} must be in [0, 1]")
+    if cfg.reference:
+        problems += _reference_problems(cfg)
+    return problems
+
+
+def _reference_problems(cfg: BaselineConfig) -> list[str]:
+    """What ``reference: true`` cannot build: shapes the reference code hard-codes, knobs it does not have."""
+    problems = []
+    if cfg.name == "dsta":
+        if cfg.hidden_dim != 512 or cfg.att_dim != 512:
+            problems.append(f"baseline.reference=true with dsta needs hidden_dim=512 and att_dim=512 (DSTA's "
+                            f"frame_AttAggregate hard-codes a 512 x 512 weight, its attention is hidden_dim wide); "
+                            f"got {cfg.hidden_dim} and {cfg.att_dim}: use baseline=dsta_reference")
+        if cfg.fusion != "none":
+            problems.append("baseline.reference=true with dsta has no late fusion (DSTA's code has none): "
+                            "set baseline.fusion=none")
+    if cfg.name == "ustring" and cfg.edge_scale != 1.0:
+        problems.append(f"baseline.edge_scale={cfg.edge_scale} has no effect with baseline.reference=true (UString's "
+                        "graph weighs pixel distances, exp(-d^2))")
     return problems

@@ -11,19 +11,28 @@ beside the exponential loss.
 its own exponential loss, whose accident probability is averaged with the object branch's
 (``fusion_weight`` for the object branch).
 
-The reference multiplies the spatial weights by 10 after the softmax; here they sum to 1 over the real objects
-(the embedding that follows absorbs any fixed scale).
+Here the spatial weights are a softmax over the real objects. (DSTA before its commit f4707d9 of 2022-02-27
+multiplied them by 10; the code since does not.)
+
+``reference: true`` builds the network of DSTA's ``src/Models.py`` @8fc2ea3 instead (docs/baselines.md lists
+every point): a 512-wide state (its temporal attention hard-codes 512 x 512), a spatial attention whose weights
+are drawn once (N(0, 0.5) and N(0, 0.01)) and never trained, with a softmax over all slots that is then masked,
+the per-step head's dropout left on at test (``F.dropout`` without ``training=``), and a self-attention
+aggregation of [h, h] with unscaled energy and one weight per frame index.
 """
 
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from .batch import FeatureBatch
 from .config import BaselineConfig
-from .layers import Head, SoftAttention, TemporalSelfAttention
+from .layers import FrameIndexSelfAttention, Head, ReferenceSoftAttention, SoftAttention, TemporalSelfAttention
 from .losses import accident_scores, exponential_loss, video_loss
+
+REFERENCE_WIDTH = 512  # frame_AttAggregate's weight is nn.Parameter(torch.Tensor(512, 512))
 
 
 class TemporalAttention(nn.Module):
@@ -39,19 +48,41 @@ class TemporalAttention(nn.Module):
         return (alpha * states).sum(dim=0)
 
 
+class AlwaysDropoutHead(nn.Module):
+    """DSTA's ``GRUNet`` head: F.dropout(p) without ``training=``, so it drops (and rescales) at test too, then
+    Linear(in, 64), ReLU, Linear(64, 2)."""
+
+    def __init__(self, in_dim: int, p: float):
+        super().__init__()
+        self.p = p
+        self.dense1, self.dense2 = nn.Linear(in_dim, 64), nn.Linear(64, 2)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.dense2(torch.relu(self.dense1(F.dropout(x, self.p, training=True))))
+
+
 class DSTA(nn.Module):
     """(B, T, 1+N, D) features -> per-step logits (B, T, 2), spatial attention (B, T, N), video logits (B, 2)."""
 
     first_aggregated_step = 2  # the reference aggregates from the third step on, over the states so far
 
-    def __init__(self, feature_dim: int, num_objects: int, cfg: BaselineConfig):
+    def __init__(self, feature_dim: int, num_objects: int, cfg: BaselineConfig, num_frames: int | None = None):
         super().__init__()
         self.cfg = cfg
         hidden = cfg.hidden_dim
         self.embed = nn.Sequential(nn.Linear(feature_dim, hidden), nn.ReLU())
-        self.spatial = SoftAttention(hidden, hidden, cfg.att_dim)
         self.temporal = TemporalAttention(hidden)
         self.cell = nn.GRUCell(2 * hidden, hidden)
+        if cfg.reference:
+            if num_frames is None:
+                raise ValueError("the reference DSTA learns one aggregation weight per frame index: give num_frames")
+            # SpatialAttention: plain Variables, never trained (not parameters); w ~ N(0, 0.5), U, W ~ N(0, 0.01)
+            self.spatial = ReferenceSoftAttention(hidden, hidden, hidden, std_w=0.5, std=0.01, trainable=False)
+            self.head = AlwaysDropoutHead(hidden, cfg.dropout)
+            self.aggregate = FrameIndexSelfAttention(num_frames)
+            self.video_head = Head(2 * hidden, dropout=(cfg.dropout, 0.0))  # reads [h, h] (max = mean of one layer)
+            return
+        self.spatial = SoftAttention(hidden, hidden, cfg.att_dim)
         self.head = Head(hidden, dropout=(cfg.dropout, 0.0))
         self.aggregate = TemporalSelfAttention(hidden)
         self.video_head = Head(hidden, dropout=(cfg.dropout, 0.0))
@@ -72,8 +103,11 @@ class DSTA(nn.Module):
             logits.append(self.head(h))
             weights.append(alpha)
             hiddens.append(h)
+        states = torch.stack(hiddens, 1)
+        if self.cfg.reference:
+            states = torch.cat([states, states], dim=-1)  # SelfAttAggregate: [mean, max] over a single layer
         out = {"object_logits": torch.stack(logits, 1), "attention": torch.stack(weights, 1),
-               "video_logits": self.video_head(self.aggregate(torch.stack(hiddens, 1), batch.mask))}
+               "video_logits": self.video_head(self.aggregate(states, batch.mask))}
         out["logits"] = out["object_logits"]
         if self.cfg.fusion == "score":
             out["frame_logits"] = self._frame_branch(x[:, :, 0].unbind(1))

@@ -130,7 +130,108 @@ class BayesianLinear(nn.Module):
         w_sigma, b_sigma = F.softplus(self.weight_rho), F.softplus(self.bias_rho)
         weight = self.weight_mu + w_sigma * torch.randn_like(w_sigma)
         bias = self.bias_mu + b_sigma * torch.randn_like(b_sigma)
-        self.log_prior = self._prior(weight) + self._prior(bias)
-        self.log_posterior = (self._posterior(weight, self.weight_mu, w_sigma)
-                              + self._posterior(bias, self.bias_mu, b_sigma))
+        if self.training:  # the variational term is a training loss; draws in evaluation skip it (as UString)
+            self.log_prior = self._prior(weight) + self._prior(bias)
+            self.log_posterior = (self._posterior(weight, self.weight_mu, w_sigma)
+                                  + self._posterior(bias, self.bias_mu, b_sigma))
         return F.linear(x, weight, bias)
+
+
+# --- The reference implementations' own versions (``baseline.reference: true``; docs/baselines.md) -------------
+
+
+def slot_softmax(scores: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """DSA-RNN's and DSTA's object weights: a softmax over **all** N slots, empty ones included, then multiplied by
+    the mask and not renormalised (so the weights of the real objects sum to less than 1 when slots are empty)."""
+    return torch.softmax(scores, dim=-1) * mask.to(scores.dtype)
+
+
+class ReferenceSoftAttention(nn.Module):
+    """The soft attention of DSA-RNN's ``accident.py`` (and, untrained, of DSTA's ``SpatialAttention``):
+    e_j = tanh(h W_a + x_j U_a + b_a), a = slot_softmax(e_j w). Weights are drawn from N(0, std) as the references
+    draw them (``b_a`` zeros); ``trainable=False`` keeps them as buffers, never updated (DSTA's plain Variables)."""
+
+    def __init__(self, state_dim: int, object_dim: int, att_dim: int, *, std_w: float, std: float,
+                 trainable: bool = True):
+        super().__init__()
+        tensors = {"w_a": torch.empty(state_dim, att_dim).normal_(0.0, std),
+                   "u_a": torch.empty(object_dim, att_dim).normal_(0.0, std),
+                   "b_a": torch.zeros(att_dim), "w": torch.empty(att_dim, 1).normal_(0.0, std_w)}
+        for name, value in tensors.items():
+            if trainable:
+                setattr(self, name, nn.Parameter(value))
+            else:
+                self.register_buffer(name, value)
+
+    def forward(self, state: torch.Tensor, objects: torch.Tensor, real: torch.Tensor):
+        energy = (torch.tanh((state @ self.w_a)[:, None] + objects @ self.u_a + self.b_a) @ self.w)[..., 0]
+        weights = slot_softmax(energy, real)
+        return (weights[..., None] * objects).sum(dim=1), weights
+
+
+class PeepholeLSTMCell(nn.Module):
+    """TensorFlow 1's ``LSTMCell(use_peepholes=True)`` as DSA-RNN builds it: gates i, j, f, o from one kernel over
+    [x, h]; i and f also read c_{t-1}, o reads c_t through diagonal peephole weights; forget bias 1; the kernel and
+    the peepholes drawn from N(0, std), the bias zeros."""
+
+    def __init__(self, input_dim: int, hidden_dim: int, std: float = 0.01, forget_bias: float = 1.0):
+        super().__init__()
+        self.kernel = nn.Parameter(torch.empty(input_dim + hidden_dim, 4 * hidden_dim).normal_(0.0, std))
+        self.bias = nn.Parameter(torch.zeros(4 * hidden_dim))
+        self.w_i_diag, self.w_f_diag, self.w_o_diag = (
+            nn.Parameter(torch.empty(hidden_dim).normal_(0.0, std)) for _ in range(3))
+        self.forget_bias = forget_bias
+
+    def forward(self, x: torch.Tensor, state: tuple[torch.Tensor, torch.Tensor]):
+        h, c = state
+        i, j, f, o = (torch.cat([x, h], dim=-1) @ self.kernel + self.bias).chunk(4, dim=-1)
+        c = (torch.sigmoid(f + self.forget_bias + self.w_f_diag * c) * c
+             + torch.sigmoid(i + self.w_i_diag * c) * torch.tanh(j))
+        h = torch.sigmoid(o + self.w_o_diag * c) * torch.tanh(c)
+        return h, c
+
+
+class FrameIndexSelfAttention(nn.Module):
+    """The self-attention aggregation of UString's and DSTA's code: F (B, T, C) attends to itself with the
+    unscaled energy F F^T (each row a softmax), and the attended features are summed with one learned weight per
+    **frame index** (T, 1), not normalised; the weights are kaiming-normal (a = sqrt 5) as there. ``num_frames`` is
+    the clip length the model is built for; padded steps (``mask`` False) are left out of both sums."""
+
+    def __init__(self, num_frames: int):
+        super().__init__()
+        self.weight = nn.Parameter(torch.empty(num_frames, 1))
+        nn.init.kaiming_normal_(self.weight, a=math.sqrt(5))
+
+    def forward(self, states: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        steps = states.shape[1]
+        if steps > self.weight.shape[0]:
+            raise ValueError(f"a clip of {steps} steps, but the reference aggregation learns one weight per frame "
+                             f"index of {self.weight.shape[0]} frames")
+        attended = masked_softmax(states @ states.transpose(1, 2), mask[:, None, :]) @ states
+        weights = self.weight[:steps, 0] * mask.to(states.dtype)  # (B, T)
+        return (weights[..., None] * attended).sum(dim=1)
+
+
+def reference_adjacency(pixel_boxes: torch.Tensor) -> torch.Tensor:
+    """UString's graph (``src/DataLoader.py`` and ``GCNConv`` in ``src/Models.py``) as a dense (..., N, N) matrix Â
+    with out_i = sum_j Â_ij x_j:
+
+    * edges ``itertools.combinations(range(N), 2)``: i < j only, and a message goes from j to i, so node i hears
+      only from the slots after it (a directed graph);
+    * weights exp(-d^2) of the squared distance d^2 of the box centres **in pixels**, float32, over all N slots
+      (an empty slot's all-zero box has its centre at (0, 0)); divided by their sum when it is positive, else
+      all ones (with every slot a real object the weights underflow to 0 and the graph becomes uniform);
+    * self-loops of weight 1; degree deg_i = the row sum (self-loop included); Â = D^-1/2 A D^-1/2 with that
+      degree on both sides (a node's column scale is its own row degree)."""
+    boxes = pixel_boxes.to(torch.float32)
+    centres = torch.stack([0.5 * (boxes[..., 0] + boxes[..., 2]), 0.5 * (boxes[..., 1] + boxes[..., 3])], dim=-1)
+    d2 = ((centres[..., :, None, :] - centres[..., None, :, :]) ** 2).sum(-1)
+    n = boxes.shape[-2]
+    upper = torch.ones(n, n, dtype=torch.bool, device=boxes.device).triu(diagonal=1)
+    weights = torch.where(upper, torch.exp(-d2), torch.zeros_like(d2))
+    total = weights.sum(dim=(-1, -2), keepdim=True)
+    weights = torch.where(total > 0, weights / torch.where(total > 0, total, torch.ones_like(total)),
+                          upper.to(weights.dtype).expand_as(weights))
+    adjacency = weights + torch.eye(n, dtype=weights.dtype, device=boxes.device)
+    scale = adjacency.sum(-1).rsqrt()
+    return scale[..., :, None] * adjacency * scale[..., None, :]

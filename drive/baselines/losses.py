@@ -51,3 +51,25 @@ def uncertainty_ranking_loss(uncertainty: torch.Tensor, mask: torch.Tensor) -> t
 def accident_scores(logits: torch.Tensor) -> torch.Tensor:
     """(B, T, 2) logits -> (B, T) probability of "accident"."""
     return torch.softmax(logits, dim=-1)[..., 1]
+
+
+def reference_dsa_weight(batch: FeatureBatch, shift: float = 0.0) -> torch.Tensor:
+    """(B, T) DSA-RNN's own weight of each step's positive cross-entropy (``accident.py``): exp(-(n_frames - t - 1)
+    / 20) with n_frames = 100, the **clip's end**, not its accident (frame 90 of every DAD positive). Here n_frames
+    is each clip's length and 20 its fps: w_t = exp(-max(0, (T - t - 1) / fps - shift)); 1 for negatives. On DAD
+    this weighs a positive's steps by exp(-0.5) = 0.61 of UString's form before the accident and below 1 after it
+    (UString's total weight over a clip is 1.49 times this one)."""
+    steps = torch.arange(batch.mask.shape[1], dtype=torch.float32, device=batch.mask.device)
+    length = batch.mask.sum(dim=1).to(torch.float32)
+    lead = (length[:, None] - steps[None] - 1) / batch.fps[:, None] - shift
+    weight = torch.exp(-torch.clamp(lead, min=0))
+    return torch.where(batch.labels[:, None] == 1, weight, torch.ones_like(weight))
+
+
+def reference_dsa_loss(logits: torch.Tensor, batch: FeatureBatch, shift: float = 0.0) -> torch.Tensor:
+    """DSA-RNN's loss: the weighted cross-entropy averaged over the batch at each step, summed over the steps and
+    divided by the number of steps (``loss / n_frames``)."""
+    target = batch.labels[:, None].expand_as(batch.mask)
+    ce = F.cross_entropy(logits.reshape(-1, 2), target.reshape(-1), reduction="none").view_as(batch.mask)
+    per_step = reference_dsa_weight(batch, shift) * ce * batch.mask
+    return per_step.sum(dim=1).mean() / batch.mask.shape[1]

@@ -14,6 +14,11 @@ cross-entropy of a video-level prediction from the self-attention aggregation of
 
 Scoring (``model.eval()``) uses the posterior mean weights, so the scores are deterministic;
 :meth:`UString.uncertainty` draws weights to measure the aleatoric and epistemic uncertainty.
+
+``reference: true`` builds UString's ``src/Models.py`` @0ef5e9c instead (docs/baselines.md lists every point): its
+directed graph of pixel-distance weights with the all-ones fallback (:func:`.layers.reference_adjacency`), fresh
+weight draws at every step, the test scores the mean logits of 10 draws (``npass=10`` in ``test_all``), and the
+self-attention aggregation with unscaled energy and one weight per frame index.
 """
 
 from __future__ import annotations
@@ -23,8 +28,18 @@ from torch import nn
 
 from .batch import FeatureBatch
 from .config import BaselineConfig
-from .layers import BayesianLinear, DenseGCN, Head, TemporalSelfAttention, box_adjacency
+from .layers import (
+    BayesianLinear,
+    DenseGCN,
+    FrameIndexSelfAttention,
+    Head,
+    TemporalSelfAttention,
+    box_adjacency,
+    reference_adjacency,
+)
 from .losses import exponential_loss, uncertainty_ranking_loss, video_loss
+
+REFERENCE_TEST_DRAWS = 10  # main.py test_all: npass=10, testing=False -> the mean logits of 10 weight draws
 
 
 class GraphGRU(nn.Module):
@@ -73,7 +88,7 @@ class UString(nn.Module):
     """(B, T, 1+N, D) features and (B, T, N, 4) boxes -> per-step logits (B, T, 2), epistemic uncertainty (B, T)
     (training), video logits (B, 2)."""
 
-    def __init__(self, feature_dim: int, num_objects: int, cfg: BaselineConfig):
+    def __init__(self, feature_dim: int, num_objects: int, cfg: BaselineConfig, num_frames: int | None = None):
         super().__init__()
         self.cfg, self.num_objects = cfg, num_objects
         hidden, latent = cfg.hidden_dim, cfg.latent_dim
@@ -82,18 +97,29 @@ class UString(nn.Module):
         self.gcn2 = DenseGCN(2 * hidden, latent, bias=False)
         self.rnn = GraphGRU(2 * hidden + latent, hidden)
         self.predictor = BayesianPredictor(num_objects * latent)
-        self.aggregate = TemporalSelfAttention(2 * hidden)
+        if cfg.reference:
+            if num_frames is None:
+                raise ValueError("the reference UString learns one aggregation weight per frame index: give "
+                                 "num_frames")
+            self.aggregate = FrameIndexSelfAttention(num_frames)
+        else:
+            self.aggregate = TemporalSelfAttention(2 * hidden)
         self.video_head = Head(2 * hidden, dropout=(cfg.dropout, 0.0))
 
     def forward(self, batch: FeatureBatch, draws: int | None = None) -> dict[str, torch.Tensor]:
         """``draws`` weight draws of the Bayesian predictor (default: ``bayes_samples`` in training, none in
         evaluation, which uses the posterior means); with draws the output also holds them (``draws``,
         (S, B, T, 2)), the epistemic uncertainty and the variational term."""
-        draws = (self.cfg.bayes_samples if self.training else 0) if draws is None else draws
+        reference = self.cfg.reference
+        if draws is None:
+            draws = self.cfg.bayes_samples if self.training else (REFERENCE_TEST_DRAWS if reference else 0)
         x = self.embed(batch.features)
         b, t = batch.mask.shape
         h = x.new_zeros(b, self.num_objects, self.cfg.hidden_dim)
-        adjacency = box_adjacency(batch.boxes, batch.objects, self.cfg.edge_scale)  # (B, T, N, N)
+        if reference:
+            adjacency = reference_adjacency(batch.pixel_boxes())  # (B, T, N, N), every slot's box
+        else:
+            adjacency = box_adjacency(batch.boxes, batch.objects, self.cfg.edge_scale)  # (B, T, N, N)
         latents, states = [], []
         # unbind once: indexing x[:, step] would make autograd scatter every step's gradient into a zero tensor
         # of the whole batch's size
@@ -108,6 +134,8 @@ class UString(nn.Module):
         if not draws:
             out["logits"] = self.predictor(flat, sample=False)
             return out
+        if reference:
+            return {**out, **self._draws_per_step(flat, draws)}
         # Bayes by backprop: weight draws, each shared by the batch's steps (UString draws anew at every step;
         # one draw per batch gives the same expected loss at a 1/T of the cost); the variational term is counted
         # once per step, as UString sums it over the steps
@@ -120,10 +148,29 @@ class UString(nn.Module):
         out.update(logits=sampled.mean(0), draws=sampled, epistemic=epistemic.view(b, t), kl=kl)
         return out
 
+    def _draws_per_step(self, flat: torch.Tensor, draws: int) -> dict[str, torch.Tensor]:
+        """UString's ``sample_elbo`` at every step: ``draws`` fresh weight draws per step, the step's logits their
+        mean, its log prior and posterior their means, summed over the steps."""
+        b, t, _ = flat.shape
+        sampled, log_prior, log_posterior = [], flat.new_zeros(()), flat.new_zeros(())
+        for x_t in flat.unbind(1):
+            step = []
+            for _ in range(draws):
+                step.append(self.predictor(x_t, sample=True))
+                log_prior = log_prior + self.predictor.log_prior() / draws
+                log_posterior = log_posterior + self.predictor.log_posterior() / draws
+            sampled.append(torch.stack(step))  # (S, B, 2)
+        sampled = torch.stack(sampled, 2)  # (S, B, T, 2)
+        _, epistemic = uncertainties(torch.softmax(sampled, -1).reshape(draws, b * t, 2))
+        return {"logits": sampled.mean(0), "draws": sampled, "epistemic": epistemic.view(b, t),
+                "kl": log_posterior - log_prior, "log_posterior": log_posterior}
+
     def losses(self, batch: FeatureBatch, out: dict, context: dict) -> dict[str, torch.Tensor]:
         terms = {"exp": exponential_loss(out["logits"], batch), "video": video_loss(out["video_logits"], batch),
                  "kl": out["kl"] / context.get("batches", 1),
                  "ranking": uncertainty_ranking_loss(out["epistemic"], batch.mask)}
+        if "log_posterior" in out:  # the reference's scheduler reads it (main.py: scheduler.step(log_posterior))
+            terms["log_posterior"] = out["log_posterior"] / context.get("batches", 1)
         total = (terms["exp"] + self.cfg.kl_weight * terms["kl"] + self.cfg.aux_weight * terms["video"]
                  + self.cfg.ranking_weight * terms["ranking"])
         return {**terms, "loss": total}

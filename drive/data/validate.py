@@ -341,10 +341,11 @@ def validate_dad(root: Path, num_frames: int = dad.NUM_FRAMES) -> Problems:
     return problems
 
 
-def feature_clip_problems(dataset) -> tuple[list[str], tuple | None]:
+def feature_clip_problems(dataset, lengths: list[int] | None = None) -> tuple[list[str], tuple | None]:
     """Every clip of a feature split read once (what training reads anyway): each file that does not read, has
     no frames, non-finite values or detections out of order (the readers check these) or features of another
-    (slots, dim) than the split's first is a problem naming it. Returns (problems, the split's (slots, dim))."""
+    (slots, dim) than the split's first is a problem naming it. Returns (problems, the split's (slots, dim)); with
+    ``lengths`` (a list) the steps of every clip read are appended to it."""
     problems, shape = [], None
     for i in range(len(dataset)):
         try:
@@ -352,6 +353,8 @@ def feature_clip_problems(dataset) -> tuple[list[str], tuple | None]:
         except DatasetError as err:
             problems.append(str(err))
             continue
+        if lengths is not None:
+            lengths.append(len(clip.features))
         here = tuple(clip.features.shape[1:])
         if shape is None:
             shape = here

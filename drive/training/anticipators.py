@@ -20,7 +20,16 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..baselines import BaselineConfig, accident_scores, build_baseline, collate_features, config_problems
+from ..baselines import (
+    NAMES,
+    PER_FRAME_INDEX,
+    BaselineConfig,
+    accident_scores,
+    build_baseline,
+    collate_features,
+    config_problems,
+    loss_terms,
+)
 from ..data import open_dataset
 from ..data.errors import DatasetError
 from ..data.validate import feature_clip_problems
@@ -32,6 +41,8 @@ from ..runs.workspace import ScheduleConfig, Workspace, limit_clips, saved_confi
 from .env_learner import check_finite
 
 log = logging.getLogger("drive.training.anticipators")
+
+SCHEDULERS = ("none", "plateau")
 
 
 @dataclass
@@ -63,6 +74,16 @@ class BaselineLoop(ScheduleConfig):
     weight_decay: float = 0.0
     grad_clip: float = 10.0
     """Largest gradient norm (0: no clipping)."""
+    scheduler: str = "none"
+    """"none", or "plateau": multiply the learning rate by ``plateau_factor`` after ``plateau_patience`` epochs
+    without a new minimum of ``plateau_on`` (torch's ReduceLROnPlateau, mode min; UString and DSTA)."""
+    plateau_factor: float = 0.5
+    plateau_patience: int = 5
+    plateau_on: str = "loss"
+    """The loss term the plateau scheduler reads, at the epoch's **last batch** as UString ("log_posterior") and
+    DSTA ("loss", their total) step on the last batch's value."""
+    drop_last: bool = False
+    """Leave out each epoch's last, incomplete training batch (UString's and DSTA's loaders: true)."""
     keep_checkpoints: int = 2
 
 
@@ -122,6 +143,7 @@ class BaselineWorkspace(Workspace):
     def __init__(self, cfg, run_dir, writer=None):
         super().__init__(cfg, run_dir, writer)
         self.opened: dict[str, object] = {}  # split -> reader
+        self.lengths: list[int] = []  # every clip's steps, read by the preflight
 
     def preflight(self) -> None:
         cfg = self.cfg
@@ -140,6 +162,17 @@ class BaselineWorkspace(Workspace):
             _at_least(problems, f"train.{key}", getattr(loop, key))
         if loop.lr <= 0 or loop.weight_decay < 0 or loop.grad_clip < 0:
             problems.append("train.lr must be > 0, train.weight_decay and train.grad_clip >= 0")
+        _choice(problems, "train.scheduler", loop.scheduler, list(SCHEDULERS))
+        if loop.scheduler == "plateau":
+            if not 0 < loop.plateau_factor < 1:
+                problems.append(f"train.plateau_factor={loop.plateau_factor} must be in (0, 1)")
+            if loop.plateau_patience < 0:
+                problems.append(f"train.plateau_patience={loop.plateau_patience} must be >= 0")
+            terms = loss_terms(cfg.baseline)
+            if cfg.baseline.name in NAMES and loop.plateau_on not in terms:
+                problems.append(f"train.plateau_on={loop.plateau_on!r} is not a loss term of baseline="
+                                f"{cfg.baseline.name}{' (reference)' if cfg.baseline.reference else ''}; it has "
+                                f"{', '.join(terms)}")
         if cfg.data.val_split is None and not 0 < cfg.data.val_from_train < 0.5:
             problems.append(f"data.val_from_train={cfg.data.val_from_train} must be in (0, 0.5)")
         if len(cfg.data.frame_size) != 2 or min(cfg.data.frame_size) < 1:
@@ -176,12 +209,17 @@ class BaselineWorkspace(Workspace):
                                 f"has only label {set(labels)}")
             if role == "train" and data.val_split is None:
                 problems += self._hold_out_problems(split, np.array(labels))
-            split_problems, shape = feature_clip_problems(dataset)
+            split_problems, shape = feature_clip_problems(dataset, self.lengths)
             problems += split_problems
             if shape is not None:
                 shapes[split] = shape
         if len(set(shapes.values())) > 1:
             problems.append(f"{data.root}: the splits' features differ in (slots, dim): {shapes}")
+        baseline = self.cfg.baseline
+        if baseline.reference and baseline.name in PER_FRAME_INDEX and len(set(self.lengths)) > 1:
+            problems.append(f"{data.root}: clips of {min(self.lengths)} to {max(self.lengths)} steps, but "
+                            f"baseline.reference=true builds {baseline.name}'s aggregation with one weight per frame "
+                            "index, which needs clips of one length (as DAD's 100 frames)")
         return problems
 
     def _hold_out_problems(self, split: str, labels: np.ndarray) -> list[str]:
@@ -217,14 +255,22 @@ class BaselineWorkspace(Workspace):
             self.splits["test"] = FeatureSplit(limit_clips(test, cfg.train.max_test_clips), frame_size)
         first = self.splits["train"].item(0)["features"]
         self.feature_dim, self.num_objects = int(first.shape[-1]), int(first.shape[1] - 1)
-        self.model = build_baseline(cfg.baseline, self.feature_dim, self.num_objects).to(self.device)
+        self.num_frames = max(self.lengths) if self.lengths else len(first)
+        self.model = build_baseline(cfg.baseline, self.feature_dim, self.num_objects,
+                                    self.num_frames).to(self.device)
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=cfg.train.lr,
                                           weight_decay=cfg.train.weight_decay)
+        self.scheduler = None
+        if cfg.train.scheduler == "plateau":
+            self.scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(
+                self.optimizer, mode="min", factor=cfg.train.plateau_factor, patience=cfg.train.plateau_patience)
         self.attc = 0.0  # AdaLEA: the previous epoch's validation ATTC (seconds)
         if resumed is not None:
             self.model.load_state_dict(resumed["baseline"])
             self.optimizer.load_state_dict(resumed["loop"]["optimizer"])
             self.attc = resumed["loop"]["attc"]
+            if self.scheduler is not None:
+                self.scheduler.load_state_dict(resumed["loop"]["scheduler"])
         if self.writer is not None:
             self.writer.add_scalar("model/parameters", sum(p.numel() for p in self.model.parameters()))
 
@@ -237,10 +283,14 @@ class BaselineWorkspace(Workspace):
 
     def train_epoch(self, epoch: int) -> dict:
         self.model.train()
+        loop = self.cfg.train
         order = torch.randperm(len(self.splits["train"])).tolist()  # seeded by seed_everything
-        batches = math.ceil(len(order) / self.cfg.train.batch_clips)
+        if loop.drop_last and len(order) >= loop.batch_clips:
+            order = order[: len(order) - len(order) % loop.batch_clips]
+        batches = math.ceil(len(order) / loop.batch_clips)
         context = {"attc": self.attc, "batches": batches}
         sums: dict[str, float] = {}
+        terms: dict = {}
         for _, _, batch in self._batches("train", order):
             out = self.model(batch)
             terms = self.model.losses(batch, out, context)
@@ -253,12 +303,15 @@ class BaselineWorkspace(Workspace):
                 sums[key] = sums.get(key, 0.0) + float(value.detach()) / batches
         logs = {f"loss/{key}": value for key, value in sums.items()}
         check_finite(logs, epoch)
+        if self.scheduler is not None:
+            self.scheduler.step(float(terms[loop.plateau_on].detach()))  # the last batch's value, as the references
+            logs["train/lr"] = self.optimizer.param_groups[0]["lr"]
         if self.writer is not None:
             for key, value in logs.items():
                 self.writer.add_scalar(key, value, epoch)
             self.writer.add_scalar("train/attc_shift", self.attc, epoch)
-        return {"train_loss": sums["loss"], **({"adalea_attc": self.attc} if self.cfg.baseline.name == "adalea"
-                                               else {})}
+        adalea = {"adalea_attc": self.attc} if self.cfg.baseline.name == "adalea" else {}
+        return {"train_loss": sums["loss"], "lr": self.optimizer.param_groups[0]["lr"], **adalea}
 
     @torch.no_grad()
     def score(self, split: str) -> tuple[dict, dict]:
@@ -287,10 +340,11 @@ class BaselineWorkspace(Workspace):
 
     def model_state(self, epoch: int) -> dict:
         return {"baseline": self.model.state_dict(), "baseline_config": asdict(self.cfg.baseline),
-                "feature_dim": self.feature_dim, "num_objects": self.num_objects}
+                "feature_dim": self.feature_dim, "num_objects": self.num_objects, "num_frames": self.num_frames}
 
     def loop_state(self) -> dict:
-        return {"optimizer": self.optimizer.state_dict(), "attc": self.attc}
+        return {"optimizer": self.optimizer.state_dict(), "attc": self.attc,
+                "scheduler": None if self.scheduler is None else self.scheduler.state_dict()}
 
     def load_model(self, payload: dict) -> None:
         self.model.load_state_dict(payload["baseline"])

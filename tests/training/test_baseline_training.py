@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from hydra import compose, initialize_config_dir
 
-from drive.baselines import BaselineConfig
+from drive.baselines import BaselineConfig, config_problems
 from drive.cli._hydra import to_schema
 from drive.cli.train_baseline import CONFIGS  # registers the schema
 from drive.evaluation.protocols import evaluate
@@ -128,3 +128,61 @@ def test_the_documented_ccd_and_a3d_commands_run_on_the_generated_layouts(tmp_pa
             cfg = to_schema(BaselineRunConfig, compose("baseline", overrides=[*args, "train.epochs=1"]))
         summary = train_baseline(cfg, tmp_path / layout)
         assert (tmp_path / layout / "results.json").is_file() and summary["test"]["n_videos"] == 2
+
+
+@pytest.mark.parametrize(("preset", "lr", "scheduler", "grad_clip", "drop_last"), [
+    ("dsa_reference", 1e-4, "none", 0.0, False), ("adalea_reference", 1e-4, "none", 0.0, False),
+    ("ustring_reference", 5e-4, "plateau", 10.0, True), ("dsta_reference", 1e-4, "plateau", 10.0, True)])
+def test_the_reference_presets_set_the_references_schedule(preset, lr, scheduler, grad_clip, drop_last):
+    with initialize_config_dir(config_dir=CONFIGS, version_base="1.3"):
+        cfg = to_schema(BaselineRunConfig, compose("baseline", overrides=[f"baseline={preset}"]))
+    assert cfg.baseline.reference and cfg.baseline.name == preset.split("_")[0]
+    assert (cfg.train.lr, cfg.train.scheduler, cfg.train.grad_clip, cfg.train.drop_last, cfg.train.epochs) == (
+        lr, scheduler, grad_clip, drop_last, 30)
+    assert not config_problems(cfg.baseline)
+    if preset == "ustring_reference":
+        assert cfg.baseline.latent_dim == 256 and cfg.train.plateau_on == "log_posterior"
+    if preset == "dsta_reference":
+        assert cfg.baseline.hidden_dim == 512 and cfg.baseline.aux_weight == 15.0 and cfg.train.plateau_on == "loss"
+
+
+def test_the_plateau_scheduler_halves_the_rate_on_the_last_batch_value(features, tmp_path, monkeypatch):
+    """ReduceLROnPlateau(0.5, patience 1) stepped once per epoch on the epoch's last batch's term: a term that
+    never improves halves the rate after two epochs without a new minimum; drop_last leaves out the partial
+    batch (16 clips in batches of 5: 3 batches)."""
+    cfg = config(features, "dsa", epochs=4)
+    cfg.train.batch_clips, cfg.train.drop_last = 5, True
+    cfg.train.scheduler, cfg.train.plateau_patience, cfg.train.plateau_on = "plateau", 1, "exp"
+    seen = []
+    from drive.baselines.dsa import DSA
+
+    original = DSA.losses
+
+    def constant_last(self, batch, out, context):
+        terms = original(self, batch, out, context)
+        seen.append(batch.size)
+        return {**terms, "exp": terms["exp"].detach() * 0 + 1.0}  # the scheduler reads 1.0 every epoch
+
+    monkeypatch.setattr(DSA, "losses", constant_last)
+    summary = train_baseline(cfg, tmp_path)
+    assert seen == [5, 5, 5] * 4  # drop_last: the sixteenth clip is left out every epoch
+    assert [h["lr"] for h in summary["history"]] == pytest.approx([5e-3, 5e-3, 2.5e-3, 2.5e-3])
+
+
+def test_reference_faults_are_reported_before_any_compute(features, tmp_path):
+    cfg = config(features, "dsta")
+    cfg.baseline.reference = True
+    cfg.train.scheduler, cfg.train.plateau_on = "plateau", "log_posterior"
+    with pytest.raises(PreflightError) as err:
+        train_baseline(cfg, tmp_path / "a")
+    message = str(err.value)
+    assert "needs hidden_dim=512 and att_dim=512" in message
+    assert "train.plateau_on='log_posterior' is not a loss term of baseline=dsta (reference)" in message
+    uneven = tmp_path / "uneven"
+    write_feature_dataset(uneven, train=4, val=2, test=2)
+    write_feature_split(uneven, "testing", 2, seed=5, steps=10)
+    cfg = config(uneven, "ustring")
+    cfg.baseline.reference = True
+    with pytest.raises(PreflightError, match="clips of 10 to 12 steps, but baseline.reference=true builds ustring"):
+        train_baseline(cfg, tmp_path / "b")
+    assert not (tmp_path / "b" / "checkpoints").exists()

@@ -1,0 +1,208 @@
+"""``baseline.reference: true``: each anticipator as its reference code builds it, every point pinned by hand on
+small inputs (docs/baselines.md names the reference's file and line of each)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from drive.baselines import BaselineConfig, FeatureBatch, build_baseline, collate_features, config_problems
+from drive.baselines.layers import (
+    FrameIndexSelfAttention,
+    PeepholeLSTMCell,
+    ReferenceSoftAttention,
+    reference_adjacency,
+    slot_softmax,
+)
+from drive.baselines.losses import earliness_weight, reference_dsa_loss, reference_dsa_weight
+
+from .builders import feature_clip
+
+
+def dad_like_batch(steps: int = 100, fps: float = 20.0) -> FeatureBatch:
+    """A DAD-shaped positive (accident at frame 90 of 100, 20 fps) and a negative."""
+    features = torch.zeros(2, steps, 2, 4)
+    return FeatureBatch(features, torch.zeros(2, steps, 1, 4), torch.ones(2, steps, 1, dtype=torch.bool),
+                        torch.ones(2, steps, dtype=torch.bool), torch.tensor([1, 0]),
+                        torch.tensor([90.0, steps + 1.0]), torch.tensor([fps, fps]))
+
+
+def test_dsa_reference_weights_count_from_the_clip_end_at_t_0_and_89():
+    batch = dad_like_batch()
+    weight = reference_dsa_weight(batch)
+    # accident.py: exp(-(n_frames - i - 1) / 20) with n_frames = 100
+    assert weight[0, 0].item() == pytest.approx(math.exp(-99 / 20), rel=1e-6)
+    assert weight[0, 89].item() == pytest.approx(math.exp(-10 / 20), rel=1e-6)
+    assert weight[0, 99].item() == pytest.approx(1.0)
+    assert torch.all(weight[1] == 1)  # negatives: plain cross-entropy
+    # UString's form counts from the accident: full weight from step 89 on, so over a DAD clip it weighs a
+    # positive 1.49 times as much in total
+    ustring = earliness_weight(batch)
+    assert ustring[0, 89].item() == pytest.approx(1.0)
+    assert (ustring[0].sum() / weight[0].sum()).item() == pytest.approx(1.487, abs=1e-3)
+
+
+def test_dsa_reference_loss_is_averaged_over_the_steps():
+    batch = dad_like_batch(steps=4, fps=1.0)
+    logits = torch.zeros(2, 4, 2)  # cross-entropy log 2 everywhere
+    weights = [math.exp(-3), math.exp(-2), math.exp(-1), 1.0]
+    expected = math.log(2) * (sum(weights) + 4) / 2 / 4  # mean over the batch, sum over steps, / n_frames
+    assert reference_dsa_loss(logits, batch).item() == pytest.approx(expected, rel=1e-6)
+
+
+def test_slot_softmax_runs_over_every_slot_and_is_not_renormalised():
+    scores = torch.tensor([[1.0, 2.0, 3.0]])
+    mask = torch.tensor([[True, False, True]])
+    weights = slot_softmax(scores, mask)
+    full = torch.softmax(scores, -1)
+    assert torch.allclose(weights, full * torch.tensor([1.0, 0.0, 1.0]))
+    assert weights.sum().item() < 1  # the empty slot's share is lost, not given to the real ones
+
+
+def test_reference_attention_by_hand():
+    torch.manual_seed(0)
+    att = ReferenceSoftAttention(2, 3, 4, std_w=0.5, std=0.01)
+    state, objects = torch.randn(1, 2), torch.randn(1, 2, 3)
+    real = torch.tensor([[True, True]])
+    attended, weights = att(state, objects, real)
+    energy = torch.stack([torch.tanh(state @ att.w_a + objects[:, j] @ att.u_a + att.b_a) @ att.w
+                          for j in range(2)], 1)[..., 0]
+    assert torch.allclose(weights, torch.softmax(energy, -1), atol=1e-6)
+    assert torch.allclose(attended, (weights[..., None] * objects).sum(1), atol=1e-6)
+    assert torch.all(att.b_a == 0)
+
+
+def test_peephole_lstm_cell_by_hand():
+    torch.manual_seed(0)
+    cell = PeepholeLSTMCell(3, 2, std=0.5)
+    x, h, c = torch.randn(1, 3), torch.randn(1, 2), torch.randn(1, 2)
+    z = torch.cat([x, h], -1) @ cell.kernel + cell.bias
+    i, j, f, o = z[:, :2], z[:, 2:4], z[:, 4:6], z[:, 6:]
+    sig = torch.sigmoid
+    c_new = sig(f + 1.0 + cell.w_f_diag * c) * c + sig(i + cell.w_i_diag * c) * torch.tanh(j)
+    h_new = sig(o + cell.w_o_diag * c_new) * torch.tanh(c_new)
+    got_h, got_c = cell(x, (h, c))
+    assert torch.allclose(got_c, c_new, atol=1e-6) and torch.allclose(got_h, h_new, atol=1e-6)
+
+
+def test_the_reference_dsa_attention_reads_the_dropped_output():
+    """accident.py: h_prev = the DropoutWrapper's output, so the attention at step t + 1 reads the dropped output
+    of step t (the LSTM itself carries its undropped state); the predictor reads the same dropped output."""
+    rng = np.random.default_rng(0)
+    batch = collate_features([feature_clip(rng, i % 2, objects=3) for i in range(2)])
+    cfg = BaselineConfig(name="dsa", reference=True, embed_dim=8, hidden_dim=8, att_dim=8, dropout=0.5)
+    model = build_baseline(cfg, 8, 3)
+    states, dropped, cell_out = [], [], []
+    model.attention.register_forward_pre_hook(lambda m, args: states.append(args[0]))
+    model.output_dropout.register_forward_hook(lambda m, args, out: dropped.append(out))
+    model.cell.register_forward_hook(lambda m, args, out: cell_out.append(out[0]))
+    model(batch)
+    assert torch.all(states[0] == 0)
+    for t in range(len(dropped) - 1):
+        assert states[t + 1] is dropped[t]
+        assert not torch.equal(dropped[t], cell_out[t])  # dropout was applied in training
+
+
+def test_dsa_reference_draws_every_weight_from_n_0_001():
+    cfg = BaselineConfig(name="dsa", reference=True, embed_dim=256, hidden_dim=512, att_dim=256)
+    model = build_baseline(cfg, 512, 19)
+    for name, p in model.named_parameters():
+        if name in ("cell.bias", "attention.b_a"):
+            assert torch.all(p == 0), name
+        elif p.numel() >= 256:  # enough draws for the sample std to be within 20 % of 0.01
+            assert abs(p.std().item() - 0.01) < 0.002 and abs(p.mean().item()) < 0.002, name
+        else:
+            assert torch.all(p.abs() < 0.06), name  # six standard deviations
+
+
+def test_ustring_reference_graph_is_directed_with_row_degrees():
+    # three slots in pixels: centres (0, 0) [an empty slot], (0.5, 0) and (0, 1)
+    boxes = torch.tensor([[0.0, 0.0, 0.0, 0.0], [0.0, -0.5, 1.0, 0.5], [-1.0, 0.0, 1.0, 2.0]])
+    a = reference_adjacency(boxes)
+    w01, w02, w12 = math.exp(-0.25), math.exp(-1.0), math.exp(-1.25)
+    total = w01 + w02 + w12
+    w01, w02, w12 = w01 / total, w02 / total, w12 / total
+    deg = [1 + w01 + w02, 1 + w12, 1.0]  # row sums: node i hears only from j > i
+    expected = torch.tensor([
+        [1 / deg[0], w01 / math.sqrt(deg[0] * deg[1]), w02 / math.sqrt(deg[0] * deg[2])],
+        [0.0, 1 / deg[1], w12 / math.sqrt(deg[1] * deg[2])],
+        [0.0, 0.0, 1 / deg[2]]])
+    assert torch.allclose(a, expected, atol=1e-6)
+
+
+def test_ustring_reference_graph_falls_back_to_all_ones_with_19_real_objects():
+    """Pixel-distance weights of 19 real boxes spread over a 1280 x 720 frame all underflow to 0 in float32, so
+    the reference sets every edge to 1: a uniform (directed) graph."""
+    xs = torch.arange(19, dtype=torch.float32) * 60 + 20
+    boxes = torch.stack([xs, torch.full_like(xs, 300), xs + 40, torch.full_like(xs, 360)], -1)
+    a = reference_adjacency(boxes)
+    deg = torch.tensor([1.0 + (18 - i) for i in range(19)])  # node i: its self-loop and 18 - i edges of weight 1
+    upper = torch.ones(19, 19).triu()
+    assert torch.allclose(a, upper / torch.sqrt(deg[:, None] * deg[None, :]), atol=1e-6)
+    # with empty slots (all-zero boxes at the origin) the weight goes to the pairs of empty slots only
+    boxes[10:] = 0
+    a = reference_adjacency(boxes)
+    above = torch.ones(9, 9, dtype=torch.bool).triu(1)
+    assert torch.all(a[:10, :10].triu(1) == 0) and torch.all(a[10:, 10:][above] > 0)
+
+
+def test_frame_index_self_attention_by_hand():
+    agg = FrameIndexSelfAttention(3)
+    with torch.no_grad():
+        agg.weight.copy_(torch.tensor([[1.0], [-2.0], [0.5]]))
+    states = torch.tensor([[[1.0, 0.0], [0.0, 2.0], [1.0, 1.0]]])
+    energy = states[0] @ states[0].T  # unscaled
+    attended = torch.softmax(energy, -1) @ states[0]
+    expected = (torch.tensor([1.0, -2.0, 0.5])[:, None] * attended).sum(0)
+    assert torch.allclose(agg(states, torch.ones(1, 3, dtype=torch.bool))[0], expected, atol=1e-6)
+    with pytest.raises(ValueError, match="one weight per frame index of 3 frames"):
+        agg(torch.zeros(1, 4, 2), torch.ones(1, 4, dtype=torch.bool))
+
+
+def test_dsta_reference_widths_untrained_attention_and_dropout_at_test():
+    rng = np.random.default_rng(0)
+    batch = collate_features([feature_clip(rng, i % 2, steps=6, objects=3) for i in range(2)])
+    assert config_problems(BaselineConfig(name="dsta", reference=True))  # 256 wide: not what the code builds
+    cfg = BaselineConfig(name="dsta", reference=True, hidden_dim=512, att_dim=512, aux_weight=15.0)
+    model = build_baseline(cfg, 8, 3, num_frames=6)
+    assert model.temporal.weight.shape == (512, 512)
+    names = dict(model.named_parameters())
+    assert not any(name.startswith("spatial.") for name in names)  # plain tensors, never trained
+    assert {"spatial.w", "spatial.u_a", "spatial.w_a", "spatial.b_a"} <= set(model.state_dict())
+    assert abs(model.spatial.w.std().item() - 0.5) < 0.1 and abs(model.spatial.u_a.std().item() - 0.01) < 0.001
+    assert model.video_head.net[1].in_features == 1024  # the aggregation reads [h, h]
+    model.eval()
+    torch.manual_seed(0)
+    first = model(batch)["logits"]
+    second = model(batch)["logits"]
+    assert not torch.allclose(first, second)  # F.dropout without training= stays on in evaluation
+    out = model(batch)
+    terms = model.losses(batch, out, {})
+    assert terms["loss"].item() == pytest.approx((terms["exp"] + 15 * terms["video"]).item(), rel=1e-6)
+
+
+def test_the_corrected_models_are_unchanged_by_the_switch_default():
+    rng = np.random.default_rng(0)
+    batch = collate_features([feature_clip(rng, i % 2, steps=6, objects=3) for i in range(2)])
+    model = build_baseline(BaselineConfig(name="dsta", hidden_dim=8, att_dim=8), 8, 3).eval()
+    assert torch.equal(model(batch)["logits"], model(batch)["logits"])  # deterministic at test
+
+
+def test_ustring_reference_draws_at_every_step_and_averages_10_at_test():
+    rng = np.random.default_rng(0)
+    batch = collate_features([feature_clip(rng, i % 2, steps=5, objects=3) for i in range(2)])
+    cfg = BaselineConfig(name="ustring", reference=True, hidden_dim=8, latent_dim=4)
+    model = build_baseline(cfg, 8, 3, num_frames=5)
+    torch.manual_seed(0)
+    out = model(batch)
+    assert out["draws"].shape == (2, 2, 5, 2)  # (draws, B, T, 2)
+    flat = torch.randn(2, 1, 12).expand(2, 5, 12)  # one input at every step
+    per_step = model._draws_per_step(flat, 2)["draws"]
+    assert not torch.allclose(per_step[:, :, 0], per_step[:, :, 1])  # fresh weights at every step
+    terms = model.losses(batch, out, {"batches": 4})
+    assert terms["log_posterior"].item() == pytest.approx(out["log_posterior"].item() / 4, rel=1e-6)
+    model.eval()
+    assert model(batch)["draws"].shape[0] == 10  # main.py test_all: npass=10
