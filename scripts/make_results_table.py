@@ -83,7 +83,14 @@ LABELS = {  # experiment override -> row label, in table order
     "baseline=adalea": "AdaLEA (features)",
     "baseline=ustring": "UString (features)",
     "baseline=dsta": "DSTA (features)",
+    "baseline=dsa_reference": "DSA-RNN as its code (features)",
+    "baseline=adalea_reference": "AdaLEA on DSA-RNN's code (features)",
+    "baseline=ustring_reference": "UString as its code (features)",
+    "baseline=dsta_reference": "DSTA as its code (features)",
 }
+TAG_MARK = "@"
+"""``--extra SWEEP@TAG``: that sweep's rows are named ``<override> @TAG`` and labelled ``<label> [TAG]``, so one
+configuration run on two inputs (ground-truth and detected boxes) gives two rows."""
 DRIVE_ROW = "experiment=drive"
 BEST_ROW = "experiment=drive_plus"
 SL_ROW = "experiment=ablation_sl"
@@ -174,6 +181,17 @@ def shared_overrides(groups: dict) -> list[str]:
     """The overrides every configuration of the sweep has (listed once, not in each row's name)."""
     sets = [set(_items(name)) for name in groups]
     return sorted(set.intersection(*sets)) if len(sets) > 1 else []
+
+
+def _base(key: str) -> str:
+    """A row's key without its sweep tag."""
+    return key.split(f" {TAG_MARK}")[0]
+
+
+def _label(key: str) -> str:
+    base, _, tag = key.partition(f" {TAG_MARK}")
+    label = LABELS.get(base, base)
+    return f"{label} [{tag}]" if tag else label
 
 
 def distinct_overrides(groups: dict) -> dict:
@@ -294,7 +312,7 @@ def learning_curves(summaries: dict, path: Path, resamples: int = 1000, seed: in
             values = np.array([[h["val"].get(metric, np.nan) for h in r["history"][:epochs]] for r in runs])
             x = np.arange(1, epochs + 1)
             low, high = seed_band(values, resamples, seed)
-            ax.plot(x, np.nanmean(values, axis=0), marker="o", label=LABELS.get(name, name))
+            ax.plot(x, np.nanmean(values, axis=0), marker="o", label=_label(name))
             ax.fill_between(x, low, high, alpha=0.15)
     for ax in axes:
         ax.xaxis.get_major_locator().set_params(integer=True)
@@ -385,9 +403,9 @@ def machine_line(summaries: dict) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("sweep_dir", type=Path)
-    parser.add_argument("--extra", type=Path, nargs="*", default=[],
+    parser.add_argument("--extra", nargs="*", default=[],
                         help="other sweeps on the same test clips whose runs join as rows (drive-probe, "
-                             "drive-train-baseline)")
+                             "drive-train-baseline); SWEEP@TAG tags that sweep's rows (e.g. @detector)")
     parser.add_argument("--speed", type=Path, default=None, help="a drive-bench JSON to include")
     parser.add_argument("--out", type=Path, default=Path("docs/results.md"))
     parser.add_argument("--figure", type=Path, default=None, help="default: <out folder>/results_curves.png")
@@ -404,21 +422,27 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"{args.sweep_dir}: no results.json below it")
     common = shared_overrides(scored)
     scored, summaries = distinct_overrides(scored), distinct_overrides(summaries)
-    for extra in args.extra:  # their rows are named by what sets them apart within their own sweep
+    for given in args.extra:  # their rows are named by what sets them apart within their own sweep
+        extra, _, tag = given.rpartition(TAG_MARK) if TAG_MARK in given else (given, "", "")
+        extra = Path(extra)
         more, more_summaries, _ = evaluate_runs(extra, reference)
         if not more:
             raise SystemExit(f"{extra}: no results.json below it")
         more, more_summaries = distinct_overrides(more), distinct_overrides(more_summaries)
+        if tag:
+            more = {f"{k} {TAG_MARK}{tag}": v for k, v in more.items()}
+            more_summaries = {f"{k} {TAG_MARK}{tag}": v for k, v in more_summaries.items()}
         clash = sorted(set(more) & set(scored))
         if clash:
             raise SystemExit(f"{extra}: its rows {clash} are already rows of another sweep")
         scored, summaries = scored | more, summaries | more_summaries
     merge_aliases(scored, summaries)
-    order = [k for k in LABELS if k in scored] + sorted(k for k in scored if k not in LABELS)
+    order = sorted(scored, key=lambda k: (_base(k) not in LABELS,
+                                          list(LABELS).index(_base(k)) if _base(k) in LABELS else 0, k))
     seeds = max(len(v["corrected"]) for v in scored.values())
     configs = {name: scored[name] for name in order}
     rows = configs | bounds(reference, seeds)
-    labels = {k: LABELS.get(k, k) if k in configs else f"bound: {k}" for k in rows}
+    labels = {k: _label(k) if k in configs else f"bound: {k}" for k in rows}
     bound_clocks = {k: evaluate(**{**{f: reference[f] for f in ("labels", "toas", "fps")},
                                    "scores": baseline_scores(k, reference, 0)})["auc_clock"]
                     for k in rows if k not in configs}

@@ -161,6 +161,24 @@ def test_rows_of_other_sweeps_and_the_best_combination(tmp_path):
         script().main([str(sweep), "--extra", str(other), "--out", str(out)])
 
 
+def test_a_tagged_extra_sweep_gives_rows_of_their_own(tmp_path):
+    """One configuration on two inputs (ground-truth and detected boxes): ``--extra SWEEP@TAG`` keeps both rows,
+    the tagged one labelled with its tag; untagged, the second sweep's rows clash and are refused."""
+    sweep = tmp_path / "sweep"
+    for job, experiment in enumerate(("drive_plus", "drive", "ablation_sl")):
+        fake_run(sweep / str(job), ["seed=0", f"experiment={experiment}"], job == 0, 0)
+    truth, detected = tmp_path / "truth", tmp_path / "detected"
+    fake_run(truth / "0", ["seed=0", "baseline=dsa"], True, 0)
+    fake_run(detected / "0", ["seed=0", "baseline=dsa"], False, 0)
+    out = tmp_path / "results.md"
+    with pytest.raises(SystemExit, match="already rows of another sweep"):
+        script().main([str(sweep), "--extra", str(truth), str(detected), "--out", str(out), "--resamples", "20"])
+    assert script().main([str(sweep), "--extra", str(truth), f"{detected}@detector", "--out", str(out),
+                          "--resamples", "20"]) == 0
+    text = out.read_text()
+    assert "| DSA-RNN (features) | 1 |" in text and "| DSA-RNN (features) [detector] | 1 |" in text
+
+
 def test_runs_on_different_test_splits_are_refused(tmp_path):
     sweep = fake_sweep(tmp_path / "sweep")
     (sweep / "5" / "results.json").unlink()
