@@ -1,6 +1,8 @@
-"""Every ``drive-*`` Hydra command line quoted in the README, data/README.md, docs/ and the config headers
-composes (Hydra's compose API: nothing runs), so a documented override that does not exist fails the suite. A
-``torchrun ... -m drive.cli.<app>`` line counts as the app's."""
+"""Every ``drive-*`` Hydra command line quoted in the README, data/README.md, every docs/ page and the config
+headers composes (Hydra's compose API: nothing runs), so a documented override that does not exist fails the
+suite. A ``torchrun ... -m drive.cli.<app>`` line counts as the app's, and so does ``.venv/bin/drive-<app>``. Every
+line of a page is read: prose, tables and code blocks; in a shell code block a line continued with a backslash is
+read as one, and a command there is followed by nothing but overrides and a comment."""
 
 import re
 from itertools import product
@@ -32,23 +34,59 @@ COMMAND = re.compile(r"(?<![\w/-])(drive-synth|drive-train-saliency|drive-train-
                      r"drive\.cli\.train_baseline|drive\.cli\.train|drive\.cli\.probe|drive\.cli\.cache|"
                      r"drive\.cli\.features)(?![\w-])")
 ALTERNATIVE = "\u2016"  # stands for a table's escaped ``\|`` while a line is split
+FENCE = re.compile(r"^\s*```")
+SHELL = {"bash", "sh", "shell", "console"}  # the languages of a code block of commands
+
+
+def _lines(path: Path):
+    """(line number, text, whether it is in a shell code block) of each line of a page; in a fenced code block a
+    line ending in a backslash goes on in the next, and the two are read as one (numbered as the first)."""
+    lines = path.read_text().splitlines()
+    fence = None  # the open code block's language ("" when it names none), None outside one
+    i = 0
+    while i < len(lines):
+        number, line = i + 1, lines[i]
+        if path.suffix == ".md" and FENCE.match(line):
+            fence = None if fence is not None else line.strip()[3:].strip()
+            i += 1
+            continue
+        while fence is not None and line.endswith("\\") and i + 1 < len(lines):
+            i += 1
+            line = f"{line[:-1]} {lines[i].strip()}"
+        yield number, line, fence in SHELL
+        i += 1
 
 
 def _command_lines(path: Path):
-    """(line number, text after the command name, app) of each quoted command, comments cut off."""
-    for number, line in enumerate(path.read_text().splitlines(), 1):
+    """(line number, text after the command name, app, whether it is in a shell code block) of each quoted
+    command, comments cut off."""
+    for number, line, shell in _lines(path):
         if path.suffix == ".yaml":
             if not line.lstrip().startswith("#"):
                 continue
             line = line.lstrip()[1:]
-        line = line.replace("\\|", ALTERNATIVE)
+        line = line.replace("\\|", ALTERNATIVE).replace(".venv/bin/drive-", "drive-")
         for match in COMMAND.finditer(line):
-            rest = re.split(r"`|\||\s#\s|;|\)", line[match.end():])[0]
-            yield number, rest, MODULES.get(match.group(1), match.group(1))
+            rest = re.split(r"`|\||\s#\s|;|\)|&&", line[match.end():])[0]
+            yield number, rest, MODULES.get(match.group(1), match.group(1)), shell
 
 
-def _overrides(rest: str) -> tuple[str | None, list[list[str]]] | None:
-    """The config name and, per override, its alternatives; None when the text is prose, not a command."""
+def _fill_placeholder(key: str, value: str) -> list[str]:
+    """``value`` with its ``<...>`` placeholders filled in: for a config group's choice (``baseline=<name>_reference``)
+    every option of the group it matches, elsewhere (``resume=outputs/train/<time>``) a stand-in, as the user types
+    a real one."""
+    if "<" not in value:
+        return [value]
+    group = Path(CONFIGS) / key
+    if "." not in key and group.is_dir():
+        pattern = re.compile(".+".join(re.escape(part) for part in re.split(r"<[^>]*>", value)))
+        return sorted(f.stem for f in group.glob("*.yaml") if pattern.fullmatch(f.stem)) or [value]
+    return [re.sub(r"<[^>]*>", "PLACEHOLDER", value)]
+
+
+def _overrides(rest: str) -> tuple[str | None, list[list[str]], str | None]:
+    """The config name, per override its alternatives, and the first word that is neither an override nor a
+    flag (None when there is none): in prose, where the command's text ends."""
     tokens = [t.removeprefix("[") for t in rest.split()]  # [arg] marks an optional argument
     tokens = [t.removesuffix("]") if "=[" not in t else t for t in tokens]
     config, choices = None, []
@@ -65,13 +103,12 @@ def _overrides(rest: str) -> tuple[str | None, list[list[str]]] | None:
             i += 1
             continue
         if "=" not in token:
-            break  # prose follows the command
+            return config, choices, token  # prose follows the command
         key, value = token.split("=", 1)
-        value = re.sub(r"<[^>]*>", "PLACEHOLDER", value)  # outputs/train/<time>: the user types a real one
         values = [value] if value.startswith("[") else re.split(f"[{ALTERNATIVE},]", value)
-        choices.append([f"{key}={v}" for v in values])
+        choices.append([f"{key}={filled}" for v in values for filled in _fill_placeholder(key, v)])
         i += 1
-    return config, choices
+    return config, choices, None
 
 
 def documented_commands() -> list[tuple[str, str, list[str]]]:
@@ -79,14 +116,22 @@ def documented_commands() -> list[tuple[str, str, list[str]]]:
     expand into one line per value, ``[...]`` marks optional arguments, ``…`` placeholders are dropped."""
     found, seen = [], set()
     for path in DOCUMENTS:
-        for number, rest, app in _command_lines(path):
-            config, choices = _overrides(rest)
+        for number, rest, app, _ in _command_lines(path):
+            config, choices, _ = _overrides(rest)
             for combo in product(*choices):
                 key = (config or APPS[app], combo)
                 if key not in seen:  # compose each distinct line once
                     seen.add(key)
                     found.append((f"{path.relative_to(ROOT)}:{number}", *key[:1], list(combo)))
     return found
+
+
+def unread_words() -> list[str]:
+    """``where: word`` for each command of a shell code block followed by a word that is neither an override, a
+    flag nor a comment: a line the composing test would read only in part."""
+    return [f"{path.relative_to(ROOT)}:{number}: {word}" for path in DOCUMENTS
+            for number, rest, _, shell in _command_lines(path) if shell
+            for word in [_overrides(rest)[2]] if word is not None]
 
 
 COMMANDS = documented_commands()
@@ -97,6 +142,26 @@ def test_the_documents_quote_commands_of_every_app():
     readme = [o for where, config, o in COMMANDS if where.startswith("README.md") and config == "synth"]
     assert ["synth=tiny", "synth.scene.noise=0", "synth.seed=3"] in readme  # the example once broken
     assert any(o == ["agent=no_fixation", "algo=sarsa", "env=reference"] for _, _, o in COMMANDS)  # alternatives
+
+
+def test_a_shell_code_block_is_read_whole(tmp_path):
+    page = tmp_path / "page.md"
+    page.write_text("```bash\nOMP_NUM_THREADS=1 .venv/bin/drive-train -m seed=0,1 \\\n    agent=sl   # two runs\n"
+                    "drive-probe probe.features=kinematics oops\n```\ndrive-train run: prose\n")
+    read = [(number, _overrides(rest), shell) for number, rest, _, shell in _command_lines(page)]
+    assert read == [(2, (None, [["seed=0", "seed=1"], ["agent=sl"]], None), True),
+                    (4, (None, [["probe.features=kinematics"]], "oops"), True),
+                    (6, (None, [], "run:"), False)]
+
+
+def test_a_placeholder_stands_for_the_options_it_names():
+    assert _fill_placeholder("baseline", "<name>_reference") == [
+        "adalea_reference", "dsa_reference", "dsta_reference", "ustring_reference"]
+    assert _fill_placeholder("resume", "outputs/train/<time>") == ["outputs/train/PLACEHOLDER"]
+
+
+def test_every_command_of_a_shell_code_block_is_read_whole():
+    assert unread_words() == []
 
 
 @pytest.mark.parametrize(("where", "config", "overrides"), COMMANDS,
