@@ -139,8 +139,8 @@ COMMANDS = documented_commands()
 
 def test_the_documents_quote_commands_of_every_app():
     assert {"synth", "train", "saliency", "bench", "bench_saliency", "cache"} <= {config for _, config, _ in COMMANDS}
-    readme = [o for where, config, o in COMMANDS if where.startswith("README.md") and config == "synth"]
-    assert ["synth=tiny", "synth.scene.noise=0", "synth.seed=3"] in readme  # the example once broken
+    data_page = [o for where, config, o in COMMANDS if where.startswith("docs/data.md") and config == "synth"]
+    assert ["synth=tiny", "synth.scene.noise=0", "synth.seed=3"] in data_page  # the example once broken
     assert any(o == ["agent=no_fixation", "algo=sarsa", "env=reference"] for _, _, o in COMMANDS)  # alternatives
 
 

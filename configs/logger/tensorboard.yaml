@@ -1,2 +1,2 @@
-# TensorBoard event files in <run>/tb (scalars with the keys listed in the README).
+# TensorBoard event files in <run>/tb (scalars with the keys listed in docs/training.md).
 tensorboard: true
