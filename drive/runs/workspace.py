@@ -186,7 +186,7 @@ class Workspace(ABC):
             keep_last(self.ckpt_dir, rf"{self.kind}_epoch_(\d+)\.pt", self.cfg.train.keep_checkpoints)
         else:
             self.last_good = path
-        log.info("epoch %d: %s, val %s %.3f", epoch, ", ".join(f"{k} {v:.3f}" for k, v in numbers.items()
+        log.info("epoch %d: %s, val %s %.3f", epoch, ", ".join(f"{k} {v:.4g}" for k, v in numbers.items()
                                                                if isinstance(v, float)),
                  metric, float("nan") if chosen is None else chosen)
 
