@@ -1,11 +1,12 @@
 # The feature anticipators as their reference code builds and trains them (baseline=<name>_reference: widths,
 # graph, bugs, lr, epochs, scheduler, clipping, drop_last; docs/baselines.md), on the learning benchmark's
 # features and test clips, beside the corrected models of baseline_learning.yaml. The epochs are the references'
-# 30 (no `train.epochs` here), so a run costs 2-3 (DSA-RNN, AdaLEA), ~5 (DSTA) and ~25 (UString) minutes on two
-# CPU cores.
+# 30 (no `train.epochs` here), so a run costs about 6 (DSA-RNN, AdaLEA), 8 (DSTA) and 31 (UString: fresh weight
+# draws at every step, 10 at test) minutes, two runs side by side on two CPU cores.
 #   drive-train-baseline --config-name baseline_learning_reference -m                 # 12 runs
 #   drive-train-baseline --config-name baseline_learning_reference -m data.root=data/features/learning_detector \
-#     hydra.sweep.dir=multirun/learning/baselines_reference_detector                 # at the simulated detector
+#     hydra.sweep.dir=multirun/learning/baselines_reference_detector \
+#     'hydra.job.config.override_dirname.exclude_keys=[data.root]'                  # at the simulated detector
 #   python scripts/make_results_table.py multirun/learning/sweep --extra multirun/learning/baselines \
 #     multirun/learning/baselines_reference
 defaults:

@@ -505,7 +505,10 @@ def main(argv: list[str] | None = None) -> int:
         f"{sweep_command}",
         *(["drive-probe --config-name probe_learning -m            # the GRU probes",
            "drive-features --config-name features_learning         # the anticipators' features",
-           "drive-train-baseline --config-name baseline_learning -m  # the feature anticipators"]
+           "drive-train-baseline --config-name baseline_learning -m  # the feature anticipators",
+           "drive-train-baseline --config-name baseline_learning_reference -m  # ... as their reference code",
+           "drive-features --config-name features_learning_detector  # the features at a simulated detector",
+           "drive-train-baseline --config-name baseline_learning_detector -m  # the anticipators at that detector"]
           if args.extra else []),
         f"python scripts/make_results_table.py {args.sweep_dir}"
         + (f" --extra {' '.join(str(e) for e in args.extra)}" if args.extra else "")
