@@ -9,7 +9,14 @@ import numpy as np
 import pytest
 import torch
 
-from drive.baselines import BaselineConfig, FeatureBatch, build_baseline, collate_features, config_problems
+from drive.baselines import (
+    BaselineConfig,
+    FeatureBatch,
+    build_baseline,
+    collate_features,
+    config_problems,
+    loss_terms,
+)
 from drive.baselines.layers import (
     FrameIndexSelfAttention,
     PeepholeLSTMCell,
@@ -107,6 +114,7 @@ def test_the_reference_dsa_attention_reads_the_dropped_output():
 
 
 def test_dsa_reference_draws_every_weight_from_n_0_001():
+    torch.manual_seed(0)  # the bounds below are a few standard errors wide: a fixed draw keeps them deterministic
     cfg = BaselineConfig(name="dsa", reference=True, embed_dim=256, hidden_dim=512, att_dim=256)
     model = build_baseline(cfg, 512, 19)
     for name, p in model.named_parameters():
@@ -166,6 +174,7 @@ def test_dsta_reference_widths_untrained_attention_and_dropout_at_test():
     rng = np.random.default_rng(0)
     batch = collate_features([feature_clip(rng, i % 2, steps=6, objects=3) for i in range(2)])
     assert config_problems(BaselineConfig(name="dsta", reference=True))  # 256 wide: not what the code builds
+    torch.manual_seed(0)
     cfg = BaselineConfig(name="dsta", reference=True, hidden_dim=512, att_dim=512, aux_weight=15.0)
     model = build_baseline(cfg, 8, 3, num_frames=6)
     assert model.temporal.weight.shape == (512, 512)
@@ -206,3 +215,19 @@ def test_ustring_reference_draws_at_every_step_and_averages_10_at_test():
     assert terms["log_posterior"].item() == pytest.approx(out["log_posterior"].item() / 4, rel=1e-6)
     model.eval()
     assert model(batch)["draws"].shape[0] == 10  # main.py test_all: npass=10
+
+
+@pytest.mark.parametrize(("name", "fusion", "reference"), [
+    *((name, "none", reference) for name in ("dsa", "adalea", "ustring", "dsta") for reference in (False, True)),
+    ("dsta", "score", False)])  # the reference DSTA has no late fusion
+def test_loss_terms_name_what_the_model_returns(name, fusion, reference):
+    """The preflight checks ``train.plateau_on`` against ``loss_terms`` before any compute: it must list exactly
+    the keys the model's ``losses`` returns."""
+    rng = np.random.default_rng(0)
+    batch = collate_features([feature_clip(rng, i % 2, steps=5, objects=3) for i in range(2)])
+    sizes = {"dsa": {"embed_dim": 8, "hidden_dim": 8, "att_dim": 8}, "adalea": {"embed_dim": 8, "hidden_dim": 8,
+             "att_dim": 8}, "ustring": {"hidden_dim": 8, "latent_dim": 4},
+             "dsta": {"hidden_dim": 512 if reference else 8, "att_dim": 512 if reference else 8}}[name]
+    cfg = BaselineConfig(name=name, reference=reference, fusion=fusion, **sizes)
+    model = build_baseline(cfg, 8, 3, num_frames=5)
+    assert tuple(model.losses(batch, model(batch), {"batches": 2})) == loss_terms(cfg)

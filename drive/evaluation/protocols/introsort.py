@@ -56,37 +56,32 @@ def _ranks(values: np.ndarray) -> np.ndarray:
     return keys
 
 
+def _sift_down(a: list[int], key: list[int], base: int, i: int, n: int, tmp: int) -> None:
+    """``aheapsort``'s sift-down: the element ``tmp`` sinks from heap node ``i`` of an ``n``-node heap
+    (``a[base + k]`` is node k), larger children rising into the gap."""
+    j = i << 1
+    while j <= n:
+        if j < n and key[a[base + j]] < key[a[base + j + 1]]:
+            j += 1
+        if key[tmp] < key[a[base + j]]:
+            a[base + i] = a[base + j]
+            i = j
+            j += j
+        else:
+            break
+    a[base + i] = tmp
+
+
 def _heapsort(a: list[int], key: list[int], lo: int, n: int) -> None:
     """``aheapsort`` on ``a[lo : lo + n]``, with its 1-based indexing (``a[lo + i - 1]`` is heap node i)."""
     base = lo - 1
-    for start in range(n >> 1, 0, -1):
-        tmp = a[base + start]
-        i, j = start, start << 1
-        while j <= n:
-            if j < n and key[a[base + j]] < key[a[base + j + 1]]:
-                j += 1
-            if key[tmp] < key[a[base + j]]:
-                a[base + i] = a[base + j]
-                i = j
-                j += j
-            else:
-                break
-        a[base + i] = tmp
-    while n > 1:
+    for start in range(n >> 1, 0, -1):  # build the max-heap
+        _sift_down(a, key, base, start, n, a[base + start])
+    while n > 1:  # move the root to the end, sift the last element down the shrunk heap
         tmp = a[base + n]
         a[base + n] = a[base + 1]
         n -= 1
-        i, j = 1, 2
-        while j <= n:
-            if j < n and key[a[base + j]] < key[a[base + j + 1]]:
-                j += 1
-            if key[tmp] < key[a[base + j]]:
-                a[base + i] = a[base + j]
-                i = j
-                j += j
-            else:
-                break
-        a[base + i] = tmp
+        _sift_down(a, key, base, 1, n, tmp)
 
 
 def _median_of_three(a, key, pl: int, pr: int) -> int:
