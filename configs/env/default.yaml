@@ -22,6 +22,7 @@ fixation_seed: null      # random_walk: its seed; null = the env's reset seed (0
 fixation_scale: 10.0
 anticipation_weight: 1.0
 fixation_weight: 1.0
+information_weight: 0.0 # the information reward max(-1, 1 + log2 p(label | score)); 0 leaves it out
 last_step_reward: true   # false: the action on a clip's last frame earns 0, as the reference
 cache_memory_mb: 1024    # bottom-up maps and features of recent clips; 0 disables
 cache_dir: null          # optional on-disk cache (keyed by model and clip content; drive-cache build fills it)

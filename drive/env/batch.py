@@ -25,7 +25,7 @@ from ..vision.attention import AttentionObserver, to_tensor
 from .actions import action_to_fixation, action_to_score, fixation_to_action
 from .config import EnvConfig
 from .fixation import source_fixations, source_problems
-from .rewards import anticipation_reward, fixation_reward
+from .rewards import anticipation_reward, fixation_reward, information_reward
 
 
 @dataclass
@@ -205,7 +205,8 @@ class BatchDashCamEnv:
             if self.autoreset:
                 self.episodes[slot] = self.load(self.sampler.next())
                 self._first_observation(self.episodes[slot])
-        total = (cfg.anticipation_weight * rewards["anticipation"] + cfg.fixation_weight * rewards["fixation"])
+        total = (cfg.anticipation_weight * rewards["anticipation"] + cfg.fixation_weight * rewards["fixation"]
+                 + cfg.information_weight * rewards["information"])
         terminated = np.zeros(self.batch_size, bool)
         return self._states(), total.cpu().numpy().astype(np.float32), terminated, truncated, info
 
@@ -236,6 +237,8 @@ class BatchDashCamEnv:
             size = episodes[0].clip.size
             rewards = {"anticipation": anticipation, "fixation": fixation_reward(fixation, target, valid, size,
                                                                                  cfg.fixation_scale)}
+        rewards["information"] = (information_reward(score, label) if cfg.information_weight
+                                  else torch.zeros_like(anticipation))
         if not cfg.last_step_reward:  # as the reference: the action on a clip's last frame earns nothing
             last = torch.tensor([e.t >= e.length - 1 for e in episodes], device=self.device)
             rewards = {name: torch.where(last, torch.zeros_like(value), value) for name, value in rewards.items()}
@@ -278,5 +281,6 @@ class BatchDashCamEnv:
         if score is not None:
             info.update(score=score.cpu().numpy(), fixation=fixation.cpu().numpy(), rho=rho.cpu().numpy(),
                         reward_anticipation=rewards["anticipation"].cpu().numpy(),
-                        reward_fixation=rewards["fixation"].cpu().numpy())
+                        reward_fixation=rewards["fixation"].cpu().numpy(),
+                        reward_information=rewards["information"].cpu().numpy())
         return info

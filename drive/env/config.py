@@ -105,6 +105,11 @@ class EnvConfig:
     """Sharpness of the fixation reward; d is measured in coordinates normalised by the frame size."""
     anticipation_weight: float = 1.0
     fixation_weight: float = 1.0
+    information_weight: float = 0.0
+    """Weight of the information reward (beyond the paper; 0, the default, leaves it out):
+    :func:`drive.env.rewards.information_reward` of the step's accident score, ``max(-1, 1 + log2 p(label))``,
+    on every step of every clip. It pays the previous fixation for how well the score learner reads the label
+    from the view it produced, rather than for the distance to the drivers' gaze (``experiment=drive_plus_info``)."""
     last_step_reward: bool = True
     """Reward the action taken on a clip's last frame. The reference pays 0 for it, both terms (its step returns
     zeros once ``cur_step`` reaches ``max_steps - 1``, having no next frame to compare the fixation with); here it

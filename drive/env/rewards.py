@@ -8,6 +8,8 @@ toa < 0, and NaN for a positive with toa = 0; here w = 0 when toa = 0). The fixa
 ``exp(-scale * d^2)`` with d the distance between the predicted fixation and the ground truth of the *next*
 frame in coordinates normalised by the frame size, and 0 where no ground truth exists; with
 ``fixation_supervision: paper`` also 0 unless the paper's indicator I[t > t_a] holds (:func:`fixation_indicator`).
+The information reward (``EnvConfig.information_weight``, beyond the paper) pays for what the score learner makes
+of the view the last fixation produced: :func:`information_reward`.
 """
 
 from __future__ import annotations
@@ -58,6 +60,21 @@ def fixation_reward(fixation: torch.Tensor, target: torch.Tensor, valid: torch.T
     norm = torch.tensor([frame_size[1], frame_size[0]], dtype=fixation.dtype, device=fixation.device)
     d2 = (((fixation - target) / norm) ** 2).sum(dim=1)
     return torch.exp(-scale * d2) * valid.to(fixation.dtype)
+
+
+def information_reward(score: torch.Tensor, label: torch.Tensor) -> torch.Tensor:
+    """(B,) ``max(-1, 1 + log2 p)``, p the probability the accident score gives the clip's label (``score`` for a
+    positive, ``1 - score`` for a negative): 0 at chance (p = 0.5), 1 for a certain, correct score, -1 from
+    p = 0.25 down (the floor keeps one confident mistake from outweighing a clip's worth of steps).
+
+    The score at step t is computed on the state the fixation of step t - 1 foveated, so the reward pays that
+    fixation, one step late, through the critic's bootstrap, for how much the score learner could tell from what
+    it looked at. Unlike the anticipation reward, a step in the score at the threshold, it moves with every change
+    in the score, and unlike the fixation reward it asks nothing of the drivers' gaze: a view earns it by making
+    the label easier to read. Only the label is needed, so it exists wherever training labels do.
+    """
+    p = torch.where(label.bool(), score, 1 - score).clamp_min(1e-6)
+    return torch.clamp(1 + torch.log2(p), min=-1.0)
 
 
 FIXATION_SUPERVISION = ("dense", "paper")

@@ -69,6 +69,8 @@ ORACLES = tuple(name for name in BASELINES if name.endswith("oracle"))
 LABELS = {  # a configuration -> its row's label, and the order rows are listed in
     "experiment=drive_plus": "DRIVE+ (the best combination, experiment=drive_plus)",
     "experiment=drive": "DRIVE (the paper): sac_rae, dynamic fusion",
+    "experiment=drive_plus_info": "DRIVE+ with the information reward",
+    "experiment=drive_plus_dense": "DRIVE+ with fixation supervision on every annotated frame",
     "experiment=ablation_sl": "sl (supervised losses only)",
     "experiment=drive_td_off": "DRIVE, critic's TD loss off the encoder",
     "experiment=drive_score_sl": "DRIVE, score left to the supervised loss",

@@ -152,6 +152,9 @@ def env_problems(env: EnvConfig) -> list[str]:
         problems.append(f"env.cache_dir={env.cache_dir} is a file; give a folder for the bottom-up cache")
     if env.earliness_horizon is not None and not env.earliness_horizon > 0:
         problems.append(f"env.earliness_horizon={env.earliness_horizon} must be > 0 seconds (null: the paper's)")
+    if not env.information_weight >= 0:
+        problems.append(f"env.information_weight={env.information_weight} must be >= 0 (0 leaves the information "
+                        "reward out)")
     problems += source_problems(env)  # env.fixation_source and its walk step
     return problems
 
