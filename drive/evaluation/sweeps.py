@@ -537,6 +537,60 @@ def paired_bootstrap(runs_a: Sequence[RunTables], runs_b: Sequence[RunTables], r
     return out
 
 
+def gap_share(runs: Sequence[RunTables], floor: Sequence[RunTables], ceiling: Sequence[RunTables],
+              resamples: int = 1000, seed: int = 0, videos: str = "shared", level: float = 0.95,
+              share: float = 0.5) -> dict[str, dict[str, float]]:
+    """Where a configuration sits between a floor and a ceiling, ``(x - f) / (c - f)``, with a paired interval.
+
+    All three were scored on the same test videos and ran the same seeds: each resample draws the seeds once and
+    the videos once for all three (as :func:`paired_bootstrap` pairs two), so the share's interval holds the
+    error of the gap itself. A resample whose gap ``c - f`` is 0 or below carries no share and is left out
+    (``resamples_kept`` says how many remain); a gap that is not clear of 0 gives an interval too wide to mean
+    anything, which the interval shows.
+
+    ``share`` names a target: ``margin`` is ``x - f - share * (c - f)`` (above 0: the row recovers more than that
+    share of the gap), with its own interval and the probability it is above 0, which stays defined where a
+    ratio's would not.
+
+    Returns:
+        {metric: {"point", "ci_low", "ci_high", "margin", "margin_low", "margin_high", "p_margin", "share",
+        "resamples_kept"}}; ``point`` from the three rows' full-test-set means (None where that gap is 0).
+
+    Raises:
+        ValueError: the three were not scored on the same test videos, or did not run the same seeds.
+    """
+    _check(resamples, seed, videos, level)
+    runs, floor, ceiling = list(runs), list(floor), list(ceiling)
+    if not runs or not floor or not ceiling:
+        raise ValueError("a gap share needs runs in the row, the floor and the ceiling")
+    _same_test_set(runs + floor + ceiling)
+    matched_floor, matched_ceiling = _pairing(runs, floor), _pairing(runs, ceiling)
+    if matched_floor is None or matched_ceiling is None:
+        raise ValueError("a gap share pairs seeds: the row, the floor and the ceiling must have run the same seeds")
+    picks = _seed_rng(seed).integers(0, len(runs), size=(resamples, len(runs)))
+    slot_counts = None
+    if videos == "per_seed":
+        slot_counts = _draw_videos(_video_rng(seed), runs[0].labels, (resamples, len(runs)))
+    x = _slot_means(runs, picks, seed, videos, slot_counts)
+    f = _slot_means(matched_floor, picks, seed, videos, slot_counts)
+    c = _slot_means(matched_ceiling, picks, seed, videos, slot_counts)
+    out = {}
+    for name in x:
+        points = [float(np.mean([r.full()[name] for r in group])) for group in (runs, floor, ceiling)]
+        gap_point = points[2] - points[1]
+        gap = c[name] - f[name]
+        kept = gap > 0
+        ratio = (x[name][kept] - f[name][kept]) / gap[kept]
+        lo, hi = _percentiles(ratio, level) if kept.any() else (float("nan"), float("nan"))
+        margin = x[name] - f[name] - share * gap
+        m_lo, m_hi = _percentiles(margin, level)
+        out[name] = {"point": (points[0] - points[1]) / gap_point if gap_point else None,
+                     "ci_low": lo, "ci_high": hi,
+                     "margin": points[0] - points[1] - share * gap_point, "margin_low": m_lo, "margin_high": m_hi,
+                     "p_margin": float(np.mean(margin > 0)), "share": share, "resamples_kept": int(kept.sum())}
+    return out
+
+
 def resolution(configs: Mapping[str, Sequence[RunTables]], resamples: int = 1000, seed: int = 0,
                videos: str = "shared", level: float = 0.95) -> dict[str, dict[str, float]]:
     """The smallest difference the benchmark resolves, per metric: the half-widths of the paired difference

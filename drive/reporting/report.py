@@ -50,7 +50,8 @@ import numpy as np
 from ..evaluation.dumps import DumpError, split_record
 from ..evaluation.protocols import evaluate
 from ..evaluation.report import BASELINES, baseline_scores
-from ..evaluation.sweeps import RunTables, hierarchical_bootstrap, paired_bootstrap, resolution, seed_band
+from ..evaluation.sweeps import (RunTables, gap_share, hierarchical_bootstrap, paired_bootstrap, resolution,
+                                 seed_band)
 from ..fileio import atomic_write_text, output_problems, partial_path, remove_stale
 from .runs import TAG_MARK, ReportError, Row, Run, aligned, join_rows, load_rows, parse_inputs
 
@@ -297,20 +298,42 @@ def rliable_improvement(report: Report, reference: str) -> dict[str, float]:
 
 
 def positions(report: Report, floor: str, ceiling: str, labels: dict) -> tuple[list[str], dict]:
+    """Each row's position between the floor and the ceiling, 0 at one and 1 at the other. Where the row, the floor
+    and the ceiling ran the same seeds on one split, with its paired interval over seeds x test videos and the
+    margin over half the gap (:func:`drive.evaluation.sweeps.gap_share`): the share of the gap the row recovers;
+    else the point alone."""
     boot = report.intervals()
     lines = [f"Position between the floor ({label_of(floor, labels)}) and the ceiling ({label_of(ceiling, labels)}), "
-             "0 at the floor and 1 at the ceiling, of each row's point estimate (corrected):", "",
-             "| row | video AUC | TTA@FPR10 |", "|---|---|---|"]
+             "0 at the floor and 1 at the ceiling (corrected): the share of the gap between them that each row "
+             "recovers, with its paired interval over seeds x test videos where the three rows ran the same seeds "
+             "on one split; \"beyond half\" is P(row − floor > half the gap) over the same draws:", "",
+             "| row | video AUC | beyond half | TTA@FPR10 | beyond half |", "|---|---|---|---|---|"]
     out = {}
+    fingerprints = {report.rows[floor].fingerprint, report.rows[ceiling].fingerprint}
     for name in report.rows:
-        values = []
+        shares = None
+        if len(fingerprints) == 1 and report.rows[name].fingerprint in fingerprints:
+            try:
+                shares = gap_share(report.tables[name]["corrected"], report.tables[floor]["corrected"],
+                                   report.tables[ceiling]["corrected"], report.resamples, report.seed, report.videos)
+            except ValueError:  # other seeds: the point alone
+                shares = None
+        entry, cells = {}, []
         for metric, _, _ in HEADLINE:
             low, high = boot[floor]["corrected"][metric]["point"], boot[ceiling]["corrected"][metric]["point"]
             point = boot[name]["corrected"][metric]["point"]
-            values.append(None if high == low else (point - low) / (high - low))
-        out[name] = dict(zip((m for m, _, _ in HEADLINE), values, strict=True))
-        lines.append(f"| {label_of(name, labels)} | " + " | ".join("" if v is None else f"{v:.2f}" for v in values)
-                     + " |")
+            value = None if high == low else (point - low) / (high - low)
+            entry[metric] = value
+            if shares is not None and value is not None:
+                got = shares[metric]
+                entry[f"{metric}_interval"] = [got["ci_low"], got["ci_high"]]
+                entry[f"{metric}_half_margin"] = [got["margin"], got["margin_low"], got["margin_high"]]
+                entry[f"{metric}_p_beyond_half"] = got["p_margin"]
+                cells += [f"{value:.2f} [{got['ci_low']:.2f}, {got['ci_high']:.2f}]", f"{got['p_margin']:.3f}"]
+            else:
+                cells += ["" if value is None else f"{value:.2f}", ""]
+        out[name] = entry
+        lines.append(f"| {label_of(name, labels)} | " + " | ".join(cells) + " |")
     return lines, out
 
 

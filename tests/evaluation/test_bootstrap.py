@@ -245,3 +245,33 @@ def test_runs_are_grouped_by_overrides_without_the_seed(tmp_path):
     assert sorted(groups) == ["experiment=ablation_sl,train.epochs=2", "experiment=drive,train.epochs=2"]
     assert all(len(runs) == 3 for runs in groups.values())
     assert configuration(sweep / "0") == "experiment=drive,train.epochs=2"
+
+
+def test_gap_share_puts_the_floor_at_0_the_ceiling_at_1_and_a_blend_between():
+    from drive.evaluation.sweeps import gap_share
+
+    rng = np.random.default_rng(3)
+    floors, ceilings, blends = [], [], []
+    for seed in (0, 1):
+        base = random_dump(rng, 30, 30, 1000)
+        labels = base["labels"]
+        ceiling = dict(base, scores=[s * 0.3 + 0.7 * y for s, y in zip(base["scores"], labels, strict=True)])
+        floors.append(RunTables(base, seed=seed))
+        ceilings.append(RunTables(ceiling, seed=seed))
+        blends.append(RunTables(dict(base, scores=[s * 0.6 + 0.1 * y for s, y in
+                                                   zip(base["scores"], labels, strict=True)]), seed=seed))
+    at_floor = gap_share(floors, floors, ceilings, resamples=200)["auc_video"]
+    at_ceiling = gap_share(ceilings, floors, ceilings, resamples=200)["auc_video"]
+    assert at_floor["point"] == 0 and at_floor["ci_low"] == at_floor["ci_high"] == 0  # every resample: 0
+    assert at_ceiling["point"] == pytest.approx(1) and at_ceiling["ci_low"] == pytest.approx(1)
+    gap = np.mean([c.full()["auc_video"] - f.full()["auc_video"] for c, f in zip(ceilings, floors, strict=True)])
+    assert gap > 0.2  # the ceiling's labels-in-the-score is far ahead of the floor
+    assert at_floor["margin"] == pytest.approx(-0.5 * gap) and at_floor["p_margin"] == 0
+    assert at_ceiling["margin"] == pytest.approx(0.5 * gap) and at_ceiling["p_margin"] == 1
+    blend = gap_share(blends, floors, ceilings, resamples=200)["auc_video"]
+    x = np.mean([b.full()["auc_video"] for b in blends])
+    f = np.mean([t.full()["auc_video"] for t in floors])
+    assert blend["point"] == pytest.approx((x - f) / gap)  # worked from the three rows' full-split means
+    assert 0 < blend["point"] < 1 and blend["ci_low"] <= blend["point"] <= blend["ci_high"]
+    with pytest.raises(ValueError, match="same seeds"):
+        gap_share(blends[:1], floors, ceilings)

@@ -14,7 +14,7 @@ import pytest
 from drive.cli.report import main as cli
 from drive.evaluation.dumps import load_dump, save_scores, split_fingerprint
 from drive.evaluation.protocols import evaluate
-from drive.evaluation.sweeps import RunTables, hierarchical_bootstrap, paired_bootstrap, run_seed
+from drive.evaluation.sweeps import RunTables, hierarchical_bootstrap, paired_bootstrap, run_seed, runs_by_configuration
 from drive.reporting.report import ustring_bootstrap
 
 from ..evaluation.builders import fake_run, fake_sweep, noisy_played
@@ -117,6 +117,7 @@ def test_rows_of_sweeps_groups_tags_joins_labels_floors_and_bounds(tmp_path):
     positions = summary["positions"]
     assert positions[SL]["auc_video"] == 0 and positions["experiment=drive_plus @gt"]["auc_video"] == 1
     assert summary["validation"][DRIVE]["auc_video"]["n"] == 2
+    assert "auc_video_interval" not in positions[DRIVE]  # its floor and ceiling ran other seeds: the point alone
     text = (tmp_path / "out" / "report.md").read_text()
     assert "## Score spread" in text and "## Validation" in text and "Position between the floor (SL)" in text
     # --join: one configuration under two names, only with the same agent and env settings
@@ -257,3 +258,24 @@ def test_hazard_curves_by_hand_and_the_figure_named_in_the_report(tmp_path, monk
     summary = report(tmp_path, f"A={tmp_path / 'a'}")
     assert summary["figures"]["hazard"] and (tmp_path / "out" / "report_hazard.png").stat().st_size > 1000
     assert "](report_hazard.png)" in (tmp_path / "out" / "report.md").read_text()
+
+
+def test_positions_carry_the_gap_share_interval_where_the_three_rows_ran_the_same_seeds(tmp_path):
+    from drive.evaluation.sweeps import gap_share
+
+    sweep = fake_sweep(tmp_path / "sweep", seeds=2, shifts={"drive": 0.0, "ablation_sl": 0.3, "drive_plus": 0.15},
+                       n=30)
+    summary = report(tmp_path, str(sweep), "--floor", DRIVE, "--ceiling", SL)
+    positions = summary["positions"]
+    assert positions[DRIVE]["auc_video_interval"] == [0, 0] and positions[DRIVE]["auc_video_p_beyond_half"] == 0
+    assert positions[SL]["auc_video_interval"] == pytest.approx([1, 1]) and positions[SL]["auc_video_p_beyond_half"] == 1
+    middle = positions["experiment=drive_plus"]
+    rows = runs_by_configuration(sweep)
+    tables = {name.removesuffix(",train.epochs=2"): [RunTables.from_run(run, "corrected") for run in runs]
+              for name, runs in rows.items()}  # the report drops the overrides every row shares
+    direct = gap_share(tables["experiment=drive_plus"], tables[DRIVE], tables[SL], resamples=60)["auc_video"]
+    assert middle["auc_video"] == pytest.approx(direct["point"])
+    assert middle["auc_video_interval"] == pytest.approx([direct["ci_low"], direct["ci_high"]])
+    assert middle["auc_video_p_beyond_half"] == pytest.approx(direct["p_margin"])
+    text = (tmp_path / "out" / "report.md").read_text()
+    assert "| row | video AUC | beyond half | TTA@FPR10 | beyond half |" in text
