@@ -712,6 +712,15 @@ def run(args: argparse.Namespace, argv: list[str]) -> tuple[str, dict]:
              "(`auc_clock`, 0.5 when a clock earns nothing). epochs, env steps and min/run: from each run's "
              "results.json (env steps: training transitions; minutes: the median run).", "",
              *main_table(report, labels, clocks, costs, splits), ""]
+    paths = outputs(args.out) if args.out is not None else None
+    curves = hazard = False
+    rel = (lambda p: os.path.relpath(p, args.out.parent)) if paths is not None else None
+    if paths is not None:  # each figure beside the table it draws
+        forest_plot(report, labels, paths["forest"])
+        curves = learning_curves(report, labels, paths["curves"])
+        hazard = hazard_plot(report, labels, paths["hazard"])
+        lines += [f"![forest plot: every row's video AUC and TTA@FPR10]({rel(paths['forest'])})", "",
+                  "Every row's video AUC and TTA@FPR10 with its interval, as in the table.", ""]
     paired_json = {}
     for reference in references:
         results = report.paired(reference)
@@ -741,6 +750,13 @@ def run(args: argparse.Namespace, argv: list[str]) -> tuple[str, dict]:
     explain_lines, explanation = explanation_lines(report, labels)
     if explain_lines:
         lines += ["## Where the agents look", "", *explain_lines, ""]
+    if hazard:
+        lines += [f"![where the fixation lands and the attention on the hazard, against the time to the accident]"
+                  f"({rel(paths['hazard'])})", "",
+                  "Per row, over the test positives whose hazard is in view: the fixation's distance to the "
+                  "hazard's box (0 inside it) and the fused map's share in the box, against the time to the "
+                  "accident; the mean over clips and seeds, with a 95% band (steps fewer than 5 clips reach are "
+                  "left out).", ""]
     validation = None
     if args.val:
         val_lines, validation = validation_lines(report, labels)
@@ -749,24 +765,9 @@ def run(args: argparse.Namespace, argv: list[str]) -> tuple[str, dict]:
         lines += ["## Score spread", "", *spread_lines(report, labels), ""]
     if args.per_seed:
         lines += ["## Per seed", "", *per_seed_lines(report, labels), ""]
-    paths = outputs(args.out) if args.out is not None else None
-    curves = hazard = False
-    if paths is not None:
-        forest_plot(report, labels, paths["forest"])
-        curves = learning_curves(report, labels, paths["curves"])
-        rel = lambda p: os.path.relpath(p, args.out.parent)  # noqa: E731
-        lines += ["## Figures", "", f"![forest plot: every row's video AUC and TTA@FPR10]({rel(paths['forest'])})", ""]
-        if curves:
-            lines += [f"![learning curves: validation metrics per epoch]({rel(paths['curves'])})", "",
-                      "Bands: the 95% percentile interval of the mean over seeds (seeds resampled).", ""]
-        hazard = hazard_plot(report, labels, paths["hazard"])
-        if hazard:
-            lines += [f"![where the fixation lands and the attention on the hazard, against the time to the accident]"
-                      f"({rel(paths['hazard'])})", "",
-                      "Per row, over the test positives whose hazard is in view: the fixation's distance to the "
-                      "hazard's box (0 inside it) and the fused map's share in the box, against the time to the "
-                      "accident; the mean over clips and seeds, with a 95% band (steps fewer than 5 clips reach are "
-                      "left out).", ""]
+    if curves:
+        lines += ["## Learning curves", "", f"![learning curves: validation metrics per epoch]({rel(paths['curves'])})",
+                  "", "Bands: the 95% percentile interval of the mean over seeds (seeds resampled).", ""]
     lines += ["## How these runs were made", "", *made, "", "## Regenerate this report", "", "```bash",
               shlex.join(["drive-report", *argv]), "```", ""]
     summary = {"title": title, "command": shlex.join(["drive-report", *argv]), "protocols": list(protocols),
