@@ -15,8 +15,9 @@ protocol, with the explanation metrics of the played split (:mod:`drive.evaluati
 NSS of the fused map against the ground-truth attention maps, per frame, then the mean over frames).
 
 Writes ``FILE.md`` (the table), ``FILE.json`` (every setting's numbers and seconds) and ``FILE.png`` (each metric
-against rho and against the margin, the run's own setting marked), ``--out`` by default ``RUN/fusion.md``; an
-existing output is replaced only with ``--overwrite``. A folder that is no ``drive-train`` run, a missing or
+against rho and against the margin, the run's own setting marked), ``--out`` by default ``RUN/fusion.md`` (written
+only while no other process holds the run's folder: its lock is taken for the analysis, so a run still training
+or resuming there is named and left alone); an existing output is replaced only with ``--overwrite``. A folder that is no ``drive-train`` run, a missing or
 damaged checkpoint, a split without attention maps: one ``error:`` line naming it, exit status 2. ::
 
     drive-report fusion RUN_DIR [--checkpoint best.pt|agent_epoch_NNN.pt|PATH] [--split test|validation]
@@ -99,12 +100,22 @@ def restore_agent(cfg, payload: dict):
 def open_played_split(cfg, split: str, max_clips: int | None):
     """The split as the run's test reads it (with its attention maps), at most ``max_clips`` clips evenly spaced;
     raises :class:`FusionError` when it has no attention maps."""
+    import torch
+
     name = cfg.data.test_split if split == "test" else cfg.data.val_split
     if not name:
         raise FusionError(f"{cfg.data.root}: the run's data has no {split} split (data.{split}_split is unset)")
     dataset = limit_clips(open_split(cfg.data, name), max_clips)
     if len(dataset) == 0:
         raise FusionError(f"{cfg.data.root}: its {name} split holds no clip")
+    full, picks = (dataset.dataset, dataset.indices) if isinstance(dataset, torch.utils.data.Subset) else (
+        dataset, range(len(dataset)))
+    labels = {full.records[i].label for i in picks}
+    if len(labels) < 2:  # the metrics need both classes: refused before any clip is played
+        which = "accidents" if labels == {1} else "normal clips"
+        raise FusionError(f"{cfg.data.root}: the {len(dataset)} {name} clip(s) played"
+                          + (f" (--max-clips {max_clips})" if max_clips is not None else "")
+                          + f" are all {which}; the metrics need both classes: play more clips")
     if dataset[0].saliency is None:
         raise FusionError(f"{cfg.data.root} ({cfg.data.format}): its {name} split has no attention maps; the "
                           "fusion analysis measures the fused maps against them (DADA-2000 layouts with maps)")
@@ -340,23 +351,32 @@ def main(argv: list[str] | None = None) -> int:
     md, js, png = output_paths(out)
     from ..runs.preflight import PreflightError
 
+    from ..runs.run_folder import hold_run_folder, release_run_folder
+
+    held = False
     try:
         check_run_folder(args.run_dir)  # before the outputs: a missing run folder is named as such
+        if out.resolve().is_relative_to(args.run_dir.resolve()):
+            # writing into the run's folder: only while no other process (its training, a resume) holds it
+            held = hold_run_folder(args.run_dir)
         if problems := output_problems(out.parent, [p.name for p in (md, js, png)], args.overwrite):
             raise FusionError("; ".join(problems))
         result = analyse(args.run_dir, args.checkpoint, args.split, args.max_clips, rhos, margins, args.cache_mb,
                          progress=_progress)
+        result["figure"] = png.name
+        figure(result, png)
+        text = markdown(result, png.name)
+        atomic_write_text(js, json.dumps(result, indent=2))
+        atomic_write_text(md, text)
     except (FusionError, CheckpointError, DatasetError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     except PreflightError as err:
         print(f"error: {'; '.join(err.problems)}", file=sys.stderr)
         return 2
-    result["figure"] = png.name
-    figure(result, png)
-    text = markdown(result, png.name)
-    atomic_write_text(js, json.dumps(result, indent=2))
-    atomic_write_text(md, text)
+    finally:
+        if held:
+            release_run_folder(args.run_dir)
     print(text)
     print(f"wrote {md}, {js}, {png}")
     return 0

@@ -162,6 +162,12 @@ def test_a_split_without_attention_maps_is_refused(tiny_run, tmp_path, capsys):
     assert not (tmp_path / "dad.md").exists()
 
 
+def test_clips_of_one_class_are_refused_before_any_is_played(tiny_run, tmp_path, capsys):
+    said = refusal([tiny_run, "--max-clips", "1", "--out", tmp_path / "one.md"], capsys)
+    assert said.endswith("(--max-clips 1) are all accidents; the metrics need both classes: play more clips")
+    assert not (tmp_path / "one.md").exists()
+
+
 def test_drive_report_fusion_is_the_way_in(tmp_path, capsys):
     gone = tmp_path / "gone"
     assert refusal(["fusion", gone], capsys, entry=cli.main) == f"error: {gone}: no such run folder"
@@ -176,3 +182,31 @@ def test_values_are_parsed_and_checked():
     assert fusion.setting_env(env, "static", 0.3) == dataclasses.replace(env, fusion="static", rho=0.3)
     assert fusion.setting_env(env, "dynamic", 1.0) == dataclasses.replace(env, fusion_margin=1.0)
     assert fusion.trained_setting(env) == ("dynamic", 0.5)
+
+
+def test_writing_into_the_run_waits_for_no_one_and_takes_its_lock(tiny_run, capsys):
+    """The default output goes into RUN: refused, nothing written, while another process holds RUN (its training
+    still running, a resume); written, with RUN's lock held meanwhile and given back, once it is free."""
+    import os
+    import socket
+    import subprocess
+    import sys
+
+    from drive.runs.run_folder import LOCK
+
+    sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        holder = {"pid": sleeper.pid, "host": socket.gethostname(), "app": "drive-train", "start": "now"}
+        (tiny_run / LOCK).write_text(json.dumps(holder))
+        argv = [str(tiny_run), "--rho", "0", "--margins", "", "--max-clips", "2"]
+        said = refusal(argv, capsys)
+        assert str(sleeper.pid) in said and "in use" in said
+        assert not (tiny_run / "fusion.md").exists() and json.loads((tiny_run / LOCK).read_text()) == holder
+    finally:
+        sleeper.kill()
+        sleeper.wait()
+        (tiny_run / LOCK).unlink()
+    assert fusion.main([*argv, "--overwrite"]) == 0
+    assert (tiny_run / "fusion.md").is_file() and not (tiny_run / LOCK).exists()
+    for name in ("fusion.md", "fusion.json", "fusion.png"):
+        os.unlink(tiny_run / name)  # the module's other tests see the run as trained
