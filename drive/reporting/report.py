@@ -27,8 +27,9 @@ The numbers, and which interval each uses:
   bootstrap (which also resamples the test videos);
 * the clip-blind AUC (``auc_clock``: what the scores' shape over time alone earns, 0.5 when the protocol gives a
   clock nothing), the costs (epochs, env steps, minutes per run, from ``results.json``), floors and ceilings
-  (``--floor``, ``--ceiling``: each row's position from 0 at the floor to 1 at the ceiling), the random and
-  oracle bounds on the reference row's split (``--bounds``), the per-seed values (``--per-seed``).
+  (``--floor``, ``--ceiling``: each row's position from 0 at the floor to 1 at the ceiling, with a paired
+  interval), the random and oracle bounds on the reference row's split (``--bounds``), the per-seed values
+  (``--per-seed``).
 
 ``--out FILE.md`` writes ``FILE.md``, ``FILE.json``, the forest plot ``FILE_forest.png`` (every row's video AUC
 and TTA@FPR10 with its interval) and, where the runs logged their validation metrics, the learning curves
