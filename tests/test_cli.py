@@ -36,3 +36,28 @@ def test_demo_generates_validates_trains_and_evaluates(tmp_path, capsys):
     summary = capsys.readouterr().out
     assert "clips              2" in summary and "toa_seconds        [4.5, 4.5, 4.5]" in summary
     assert data_main(["validate", str(out / "dada2000")]) == 0
+
+
+def test_the_demo_applies_every_preset_it_runs_as_drive_train_composes_it():
+    """A preset that extends another (``drive_plus_dense``: ``- drive_plus``, then its own keys) included: the
+    demo's agent and env settings equal those of ``drive-train experiment=<name>``."""
+    import dataclasses
+
+    from hydra import compose, initialize_config_dir
+
+    import drive.cli.train  # noqa: F401  (registers train's schema)
+    from drive.cli._hydra import CONFIGS, to_schema
+    from drive.cli.demo import demo_experiments, with_experiment
+    from drive.training.env_learner import TrainConfig
+
+    runnable = sorted(name for name, extra in demo_experiments().items() if not extra)
+    assert {"drive", "drive_plus", "drive_plus_dense", "drive_plus_info"} <= set(runnable)
+    with initialize_config_dir(config_dir=CONFIGS, version_base=None):
+        for name in runnable:
+            node = compose("train", overrides=[f"experiment={name}"])
+            composed = to_schema(TrainConfig, {k: v for k, v in node.items() if k != "hydra"})
+            mine = with_experiment(TrainConfig(), name)
+            assert dataclasses.asdict(mine.agent) == dataclasses.asdict(composed.agent), name
+            assert dataclasses.asdict(mine.env) == dataclasses.asdict(composed.env), name
+    dense = with_experiment(TrainConfig(), "drive_plus_dense")
+    assert dense.env.fixation_supervision == "dense" and dense.agent.critic_encoder_grad == 0.0  # its own, its parent's

@@ -30,14 +30,40 @@ from ._hydra import CONFIGS
 
 def with_experiment(cfg: TrainConfig, name: str) -> TrainConfig:
     """``cfg`` with ``configs/experiment/<name>.yaml`` applied as ``drive-train experiment=<name>`` applies it:
-    the group presets its defaults name (``override /agent: sl``), then its own keys."""
-    preset = OmegaConf.load(Path(CONFIGS) / "experiment" / f"{demo_experiment(name)}.yaml")
+    the presets and group options its defaults name (``- drive_plus``, ``override /agent: sl``), then its own keys."""
+    demo_experiment(name)
     merged = OmegaConf.structured(cfg)
-    for entry in preset.get("defaults", []):
+    for group, value in _group_choices(name):
+        merged = OmegaConf.merge(merged, {group: _group_option(group, value)})
+    return OmegaConf.to_object(OmegaConf.merge(merged, _own_keys(name)))
+
+
+def _load_experiment(name: str):
+    return OmegaConf.load(Path(CONFIGS) / "experiment" / f"{name}.yaml")
+
+
+def _group_choices(name: str) -> list[tuple[str, str]]:
+    """The (group, option) pairs the preset's defaults choose, those of a preset it extends (a plain entry,
+    ``- drive_plus``: another experiment preset) first, as Hydra merges them."""
+    out: list[tuple[str, str]] = []
+    for entry in _load_experiment(name).get("defaults", []):
+        if isinstance(entry, str):
+            if entry != "_self_":
+                out += _group_choices(entry)
+            continue
         for key, value in dict(entry).items():  # {"override /agent": "sl"}
-            group = key.split("/")[-1]
-            merged = OmegaConf.merge(merged, {group: _group_option(group, value)})
-    return OmegaConf.to_object(OmegaConf.merge(merged, {k: v for k, v in preset.items() if k != "defaults"}))
+            out.append((key.split("/")[-1], value))
+    return out
+
+
+def _own_keys(name: str):
+    """The preset's keys beyond its defaults, merged over those of the presets it extends."""
+    preset = _load_experiment(name)
+    merged = OmegaConf.create({})
+    for entry in preset.get("defaults", []):
+        if isinstance(entry, str) and entry != "_self_":
+            merged = OmegaConf.merge(merged, _own_keys(entry))
+    return OmegaConf.merge(merged, {k: v for k, v in preset.items() if k != "defaults"})
 
 
 #: The config groups a demo experiment may set: the agent and the environment. A preset that sets the data or the
@@ -45,15 +71,15 @@ def with_experiment(cfg: TrainConfig, name: str) -> TrainConfig:
 DEMO_GROUPS = ("agent", "env")
 
 
-def _sets_groups(preset) -> set[str]:
-    """The config groups and top-level nodes an experiment preset sets (``override /data: x`` sets ``data``)."""
-    groups = {key.split("/")[-1] for entry in preset.get("defaults", []) for key in dict(entry)}
-    return groups | {key for key in preset if key != "defaults"}
+def _sets_groups(name: str) -> set[str]:
+    """The config groups and top-level nodes an experiment preset sets, with those of the presets it extends
+    (``override /data: x`` sets ``data``)."""
+    return {group for group, _ in _group_choices(name)} | set(_own_keys(name))
 
 
 def demo_experiments() -> dict[str, set[str]]:
     """Every preset of ``configs/experiment/`` -> what it sets beyond the demo's agent and environment."""
-    return {path.stem: _sets_groups(OmegaConf.load(path)) - set(DEMO_GROUPS) - {"train", "seed", "logger"}
+    return {path.stem: _sets_groups(path.stem) - set(DEMO_GROUPS) - {"train", "seed", "logger"}
             for path in sorted((Path(CONFIGS) / "experiment").glob("*.yaml"))}
 
 
