@@ -32,38 +32,28 @@ def with_experiment(cfg: TrainConfig, name: str) -> TrainConfig:
     """``cfg`` with ``configs/experiment/<name>.yaml`` applied as ``drive-train experiment=<name>`` applies it:
     the presets and group options its defaults name (``- drive_plus``, ``override /agent: sl``), then its own keys."""
     demo_experiment(name)
+    choices, own = _resolved(name)
     merged = OmegaConf.structured(cfg)
-    for group, value in _group_choices(name):
+    for group, value in choices:
         merged = OmegaConf.merge(merged, {group: _group_option(group, value)})
-    return OmegaConf.to_object(OmegaConf.merge(merged, _own_keys(name)))
+    return OmegaConf.to_object(OmegaConf.merge(merged, own))
 
 
-def _load_experiment(name: str):
-    return OmegaConf.load(Path(CONFIGS) / "experiment" / f"{name}.yaml")
-
-
-def _group_choices(name: str) -> list[tuple[str, str]]:
-    """The (group, option) pairs the preset's defaults choose, those of a preset it extends (a plain entry,
-    ``- drive_plus``: another experiment preset) first, as Hydra merges them."""
-    out: list[tuple[str, str]] = []
-    for entry in _load_experiment(name).get("defaults", []):
+def _resolved(name: str):
+    """What ``configs/experiment/<name>.yaml`` applies, as Hydra merges it: the (group, option) pairs its defaults
+    choose and its own keys, each after those of a preset it extends (a plain entry, ``- drive_plus``)."""
+    preset = OmegaConf.load(Path(CONFIGS) / "experiment" / f"{name}.yaml")
+    choices: list[tuple[str, str]] = []
+    own = OmegaConf.create({})
+    for entry in preset.get("defaults", []):
         if isinstance(entry, str):
             if entry != "_self_":
-                out += _group_choices(entry)
+                parent_choices, parent_own = _resolved(entry)
+                choices += parent_choices
+                own = OmegaConf.merge(own, parent_own)
             continue
-        for key, value in dict(entry).items():  # {"override /agent": "sl"}
-            out.append((key.split("/")[-1], value))
-    return out
-
-
-def _own_keys(name: str):
-    """The preset's keys beyond its defaults, merged over those of the presets it extends."""
-    preset = _load_experiment(name)
-    merged = OmegaConf.create({})
-    for entry in preset.get("defaults", []):
-        if isinstance(entry, str) and entry != "_self_":
-            merged = OmegaConf.merge(merged, _own_keys(entry))
-    return OmegaConf.merge(merged, {k: v for k, v in preset.items() if k != "defaults"})
+        choices += [(key.split("/")[-1], value) for key, value in dict(entry).items()]  # {"override /agent": "sl"}
+    return choices, OmegaConf.merge(own, {k: v for k, v in preset.items() if k != "defaults"})
 
 
 #: The config groups a demo experiment may set: the agent and the environment. A preset that sets the data or the
@@ -74,7 +64,8 @@ DEMO_GROUPS = ("agent", "env")
 def _sets_groups(name: str) -> set[str]:
     """The config groups and top-level nodes an experiment preset sets, with those of the presets it extends
     (``override /data: x`` sets ``data``)."""
-    return {group for group, _ in _group_choices(name)} | set(_own_keys(name))
+    choices, own = _resolved(name)
+    return {group for group, _ in choices} | set(own)
 
 
 def demo_experiments() -> dict[str, set[str]]:

@@ -574,9 +574,10 @@ def gap_share(runs: Sequence[RunTables], floor: Sequence[RunTables], ceiling: Se
     x = _slot_means(runs, picks, seed, videos, slot_counts)
     f = _slot_means(matched_floor, picks, seed, videos, slot_counts)
     c = _slot_means(matched_ceiling, picks, seed, videos, slot_counts)
+    fulls = [[r.full() for r in group] for group in (runs, floor, ceiling)]  # once per run, not per metric
     out = {}
     for name in x:
-        points = [float(np.mean([r.full()[name] for r in group])) for group in (runs, floor, ceiling)]
+        points = [float(np.mean([f[name] for f in group])) for group in fulls]
         gap_point = points[2] - points[1]
         gap = c[name] - f[name]
         kept = gap > 0

@@ -17,8 +17,9 @@ NSS of the fused map against the ground-truth attention maps, per frame, then th
 Writes ``FILE.md`` (the table), ``FILE.json`` (every setting's numbers and seconds) and ``FILE.png`` (each metric
 against rho and against the margin, the run's own setting marked), ``--out`` by default ``RUN/fusion.md`` (written
 only while no other process holds the run's folder: its lock is taken for the analysis, so a run still training
-or resuming there is named and left alone); an existing output is replaced only with ``--overwrite``. A folder that is no ``drive-train`` run, a missing or
-damaged checkpoint, a split without attention maps: one ``error:`` line naming it, exit status 2. ::
+or resuming there is named and left alone); an existing output is replaced only with ``--overwrite``. A folder
+that is no ``drive-train`` run, a missing or damaged checkpoint, a split without attention maps or of one class
+only: one ``error:`` line naming it, exit status 2. ::
 
     drive-report fusion RUN_DIR [--checkpoint best.pt|agent_epoch_NNN.pt|PATH] [--split test|validation]
                                 [--max-clips N] [--rho 0,0.5,1] [--margins 0,0.5,1] [--out FILE.md] [--overwrite]
@@ -350,7 +351,6 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--out names the markdown file, FILE.md; got {out}")
     md, js, png = output_paths(out)
     from ..runs.preflight import PreflightError
-
     from ..runs.run_folder import hold_run_folder, release_run_folder
 
     held = False
