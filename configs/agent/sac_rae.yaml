@@ -33,3 +33,6 @@ collect: auto             # auto | stochastic | deterministic | noisy: how train
                           # the log-std learns (SAC's actor gradient); deterministic for sl/sl_mlp; noisy under
                           # the detached actor (actor_rl_gradient: false)
 collect_noise: 0.1        # std of the noisy collection, action units
+fixation_target: drivers  # drivers | view: the fixation loss pulls towards the drivers' fixation (the paper's)
+                          # or towards the candidate view the accident head reads best (see AgentConfig)
+view_peaks: 3             # view: candidate peaks of the next frame's bottom-up map

@@ -9,6 +9,7 @@ CRITIC_FREE = ("sl", "sl_mlp")
 """The variants trained by the supervised losses alone: no critic, no temperature, no RL gradient."""
 CLIP_ENDS = ("terminal", "no_bootstrap_last", "bootstrap")
 COLLECT_MODES = ("auto", "stochastic", "deterministic", "noisy")
+FIXATION_TARGETS = ("drivers", "view")
 
 
 @dataclass
@@ -132,6 +133,21 @@ class AgentConfig:
     collect_noise: float = 0.1
     """Std of the "noisy" collection's Gaussian, in action units ([-1, 1] per dimension; 0.1 = 5% of the
     picture's width for a fixation, well inside the fovea)."""
+    fixation_target: str = "drivers"
+    """What the fixation loss pulls the fixation head towards (``layout: drive``).
+
+    * "drivers" (the paper's): the drivers' fixation of the next frame, on the steps
+      ``env.fixation_supervision`` supervises.
+    * "view" (beyond the paper): the view the score learner reads best. At every collected step the env shows the
+      next frame foveated at a few candidate points, none of them read from ground truth
+      (:meth:`drive.env.BatchDashCamEnv.candidate_fixations`: the agent's own point, the road ahead and the
+      ``view_peaks`` highest peaks of the bottom-up map). The accident head scores each view from the recurrent
+      state the step leaves, and the target is the candidate whose score has the lowest anticipation loss for the
+      clip's label at the next step (ties: the agent's own point). No critic sits between the view and the
+      fixation. The target exists on every step with a next frame whose loss is defined, and only in training:
+      the label it needs is the training label (:func:`drive.training.rollout.view_targets`)."""
+    view_peaks: int = 3
+    """With ``fixation_target: view``: how many peaks of the next frame's bottom-up map are candidates."""
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
@@ -142,6 +158,15 @@ class AgentConfig:
             raise ValueError(f"agent clip_end must be one of {CLIP_ENDS}, got {self.clip_end!r}")
         if self.collect not in COLLECT_MODES:
             raise ValueError(f"agent collect must be one of {COLLECT_MODES}, got {self.collect!r}")
+        if self.fixation_target not in FIXATION_TARGETS:
+            raise ValueError(f"agent fixation_target must be one of {FIXATION_TARGETS}, got {self.fixation_target!r}")
+        if self.fixation_target == "view" and (self.layout != "drive" or self.variant == "reinforce"
+                                               or not self.use_fixation):
+            raise ValueError("agent fixation_target: view needs the fixation loss of a SAC or SL agent with "
+                             f"layout: drive (got variant {self.variant!r}, layout {self.layout!r}, "
+                             f"use_fixation {self.use_fixation})")
+        if self.view_peaks < 0:
+            raise ValueError(f"agent view_peaks must be >= 0, got {self.view_peaks}")
         if self.collect_noise < 0:
             raise ValueError(f"agent collect_noise must be >= 0, got {self.collect_noise}")
         if not 0 <= self.critic_encoder_grad <= 1:

@@ -58,6 +58,18 @@ def scale_gradient(x: torch.Tensor, scale: float) -> torch.Tensor:
     return x.detach() + scale * (x - x.detach())
 
 
+def anticipation_row_loss(score: torch.Tensor, label: torch.Tensor, time: torch.Tensor, toa: torch.Tensor,
+                          eps: float = 1e-6, post_accident: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
+    """The terms :func:`anticipation_loss` averages, one per row (broadcast over the arguments' shapes), and
+    which rows it keeps (bool). Example: a positive scored 0.5 at t 2 s, toa 4.5 s: exp(-1.5) ln 2 = 0.155."""
+    known = label >= 0
+    if not post_accident:
+        known = known & ~((label == 1) & (time >= toa))
+    weight = torch.exp(-torch.clamp(toa - time - 1, min=0))
+    per_row = torch.where(label == 1, -weight * torch.log(score + eps), -torch.log(1 - score + eps))
+    return per_row, known.expand_as(per_row)
+
+
 def anticipation_loss(score: torch.Tensor, label: torch.Tensor, time: torch.Tensor, toa: torch.Tensor,
                       eps: float = 1e-6, post_accident: bool = True) -> torch.Tensor:
     """Exponentially weighted anticipation cross-entropy (the reference's ``exp_loss``), mean over the batch.
@@ -69,14 +81,9 @@ def anticipation_loss(score: torch.Tensor, label: torch.Tensor, time: torch.Tens
     rewards a score that only rises with time once accidents fall at different points of their clips
     (``scripts/clock_artefact.py``).
     """
-    known = label >= 0
-    if not post_accident:
-        known = known & ~((label == 1) & (time >= toa))
+    per_row, known = anticipation_row_loss(score, label, time, toa, eps, post_accident)
     if not known.any():
         return score.sum() * 0.0
-    positive = label == 1
-    weight = torch.exp(-torch.clamp(toa - time - 1, min=0))
-    per_row = torch.where(positive, -weight * torch.log(score + eps), -torch.log(1 - score + eps))
     return per_row[known].mean()
 
 

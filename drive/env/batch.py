@@ -244,6 +244,59 @@ class BatchDashCamEnv:
             rewards = {name: torch.where(last, torch.zeros_like(value), value) for name, value in rewards.items()}
         return rewards
 
+    # -- candidate views (agent.fixation_target: view) --------------------------------------------------------
+
+    def candidate_fixations(self, own: torch.Tensor, peaks: int = 3) -> torch.Tensor:
+        """(B, 2 + peaks, 2) pixels: the points :meth:`peek` can show each slot's next frame at. For each slot its
+        own point ``own`` (B, 2) first, then the road ahead, then the ``peaks`` highest peaks of the next frame's
+        bottom-up map (:func:`~drive.env.fixation.saliency_peaks`, a fovea's width apart). None of them reads
+        ground truth. A slot without a next frame gets its own point throughout."""
+        from .fixation import road_ahead, saliency_peaks
+        from ..vision.foveation import default_sigma
+
+        rows = []
+        for episode, point in zip(self.episodes, own, strict=True):
+            k = episode.t + 1
+            if k >= episode.length:
+                rows.append(point.expand(2 + peaks, 2))
+                continue
+            height, width = episode.clip.size
+            spacing = self.config.foveation_sigma or default_sigma(height, width)
+            box = tuple(float(v) for v in episode.box.tolist())
+            others = np.concatenate([road_ahead(box)[None],
+                                     saliency_peaks(episode.bottom_up[k, 0].cpu().numpy(), peaks, (height, width),
+                                                    spacing)])
+            rows.append(torch.cat([point[None], torch.as_tensor(others, dtype=point.dtype, device=point.device)]))
+        return torch.stack(rows)
+
+    @torch.no_grad()
+    def peek(self, points: torch.Tensor, score: torch.Tensor) -> tuple[torch.Tensor, np.ndarray]:
+        """The observations each slot's next frame would give foveated at each of K points, nothing stepped:
+        (B, K, D) for ``points`` (B, K, 2) pixels, and which slots have a next frame, (B,) bool (the others'
+        rows are zeros). ``score`` (B,) in [0, 1] sets the fusion weight as the step with that score would."""
+        if any(e is None for e in self.episodes):
+            raise RuntimeError("call reset() before peek()")
+        batch, count = points.shape[:2]
+        if batch != self.batch_size or points.shape[2] != 2:
+            raise ValueError(f"points must be ({self.batch_size}, K, 2) pixels, got {tuple(points.shape)}")
+        episodes = self.episodes
+        has_next = np.array([e.t + 1 < e.length for e in episodes])
+        states = torch.zeros(batch, count, self.state_dim, device=self.device)
+        live = np.flatnonzero(has_next)
+        if len(live):
+            nxt = [episodes[i].t + 1 for i in live]
+            images = to_tensor(torch.stack([episodes[i].frames[k] for i, k in zip(live, nxt, strict=True)]),
+                               self.device)
+            bottom_up = torch.stack([episodes[i].bottom_up[k] for i, k in zip(live, nxt, strict=True)])
+            features = torch.stack([episodes[i].features[k] for i, k in zip(live, nxt, strict=True)])
+            rho = self.observer.next_rho(score.to(self.device))[live]
+            seen, _ = self.observer.observe(images.repeat_interleave(count, 0), bottom_up.repeat_interleave(count, 0),
+                                            features.repeat_interleave(count, 0),
+                                            points[live].reshape(-1, 2).to(self.device),
+                                            rho.repeat_interleave(count, 0))
+            states[live] = seen.reshape(len(live), count, -1)
+        return states, has_next
+
     # -- views ----------------------------------------------------------------------------------------------
 
     def _states(self) -> np.ndarray:

@@ -150,3 +150,36 @@ def source_fixations(source: str, clip: Clip, seed: int = 0, walk_step: float = 
             point = np.clip(point + noise[t] * walk_step * np.array([cols, rows]), low, high)
             out[t] = point
     return out
+
+
+def saliency_peaks(saliency: np.ndarray, count: int, frame_size: tuple[int, int],
+                   spacing: float) -> np.ndarray:
+    """(count, 2) float64 pixels (x, y): the ``count`` highest peaks of a saliency map (h, w), each at least
+    ``spacing`` frame pixels from the ones before it (greedy: the maximum, then the maximum of what lies outside
+    the disks around the peaks so far). A cell (i, j) of the map stands for the frame point
+    ((j + 0.5) W / w, (i + 0.5) H / h). Where fewer than ``count`` cells lie outside the disks, the last peak
+    repeats. Example: a 2x4 map whose largest cells are (0, 3) then (1, 0), for a 20x40 frame and spacing 5:
+    [[35, 5], [5, 15], ...]."""
+    values = np.asarray(saliency, np.float64)
+    if values.ndim != 2 or values.size == 0:
+        raise ValueError(f"a saliency map must be (h, w) with at least one cell, got shape {values.shape}")
+    if count < 1:
+        raise ValueError(f"count must be >= 1, got {count}")
+    height, width = frame_size
+    rows, cols = values.shape
+    ys = (np.arange(rows) + 0.5) * height / rows
+    xs = (np.arange(cols) + 0.5) * width / cols
+    grid_x, grid_y = np.meshgrid(xs, ys)
+    free = np.ones_like(values, bool)
+    peaks: list[np.ndarray] = []
+    for _ in range(count):
+        if not free.any():
+            peaks.append(peaks[-1])
+            continue
+        flat = int(np.argmax(np.where(free, values, -np.inf)))
+        i, j = divmod(flat, cols)
+        point = np.array([xs[j], ys[i]])
+        peaks.append(point)
+        free[i, j] = False
+        free &= (grid_x - point[0]) ** 2 + (grid_y - point[1]) ** 2 >= spacing**2
+    return np.stack(peaks)

@@ -82,6 +82,47 @@ def choose_actions(agent, obs: np.ndarray, hidden, mode: str):
     return action, new_hidden
 
 
+@torch.no_grad()
+def view_targets(env: BatchDashCamEnv, agent, action: np.ndarray, hidden) -> tuple[np.ndarray, np.ndarray]:
+    """The fixation targets of ``agent.fixation_target: view`` for the step about to be taken with env
+    ``action`` (B, 3), as the buffer stores them: (B, 2) action units and a (B,) bool mask. Call it before
+    ``env.step(action)``; ``hidden`` is the recurrent state the policy carries into the next step.
+
+    For each slot the env shows the next frame foveated at its candidate points
+    (:meth:`~drive.env.BatchDashCamEnv.candidate_fixations`, the agent's own first) under the fusion weight this
+    step's score sets (:meth:`~drive.env.BatchDashCamEnv.peek`); the accident head reads each view from
+    ``hidden`` and the candidate whose deterministic score has the lowest anticipation loss
+    (:func:`drive.agent.losses.anticipation_row_loss`) for the clip's label at the next step's time is the target.
+    Ties go to the earliest candidate, so a view no better than the agent's own keeps it. The mask holds where
+    the slot has a next frame and the loss is defined there (a known label; under ``post_accident_loss: false``,
+    not a positive's step at or after its accident)."""
+    from ..agent.losses import anticipation_row_loss
+    from ..env.actions import action_to_fixation, action_to_score, fixation_to_action
+
+    config = agent.config
+    device = env.device
+    act = torch.as_tensor(action, dtype=torch.float32, device=device).clamp(-1, 1)
+    boxes = torch.stack([e.box for e in env.episodes])
+    own = action_to_fixation(act[:, 1:], boxes)
+    points = env.candidate_fixations(own, config.view_peaks)  # (B, K, 2) pixels
+    states, has_next = env.peek(points, action_to_score(act[:, 0]))
+    batch, count = points.shape[:2]
+    repeated = None if hidden is None else tuple(h.to(agent.device).repeat_interleave(count, 0) for h in hidden)
+    _, _, mean, _ = agent.policy(states.reshape(batch * count, -1).to(agent.device), repeated, deterministic=True)
+    score = ((mean[:, 0] + 1) / 2).reshape(batch, count).cpu()
+    episodes = env.episodes
+    label = torch.tensor([e.clip.label for e in episodes])
+    time = torch.tensor([(e.t + 1) / float(e.clip.fps) for e in episodes], dtype=torch.float32)
+    toa = torch.tensor([e.toa / float(e.clip.fps) if e.toa >= 0 else -1.0 for e in episodes], dtype=torch.float32)
+    loss, known = anticipation_row_loss(score, label[:, None], time[:, None], toa[:, None],
+                                        post_accident=config.post_accident_loss)
+    best = loss.argmin(dim=1)  # the first of equal losses: the agent's own point before any other
+    chosen = points.cpu()[torch.arange(batch), best]
+    target = fixation_to_action(chosen, boxes.cpu()).numpy().astype(np.float32)
+    mask = has_next & known[:, 0].numpy()
+    return target, mask
+
+
 def collect_step(env: BatchDashCamEnv, agent, buffer: ReplayBuffer, rollout: Rollout,
                  deterministic: bool | None = None, random_actions: bool = False) -> tuple[Rollout, dict]:
     """Act in every slot, step the env, store the B transitions; return the new rollout state and the step info.
@@ -97,6 +138,9 @@ def collect_step(env: BatchDashCamEnv, agent, buffer: ReplayBuffer, rollout: Rol
     action, new_hidden = choose_actions(agent, rollout.obs, seen, mode)
     if random_actions:
         action = (torch.rand(action.shape) * 2 - 1).numpy()  # seeded by seed_everything
+    view = None
+    if getattr(config, "fixation_target", "drivers") == "view":
+        view = view_targets(env, agent, action, new_hidden)  # before the step: it shows the next frame
     next_obs, reward, terminated, truncated, info = env.step(action)
     if not np.isfinite(reward).all():
         raise NonFiniteError(f"non-finite reward {reward.tolist()} from clips {info['video_id']} at steps "
@@ -117,6 +161,8 @@ def collect_step(env: BatchDashCamEnv, agent, buffer: ReplayBuffer, rollout: Rol
         "fixation_scale": info["fixation_scale"],
         "next_time": next_time, "episode": episode, "step": info["step"],
     }
+    if view is not None:
+        transition["gt_fixation"], transition["gt_fixation_mask"] = view
     if seen is not None:
         transition["hidden_h"], transition["hidden_c"] = seen
     buffer.add(transition)
