@@ -19,7 +19,7 @@ hydra:
     sweep_record:
       _target_: drive.cli._hydra.SweepRecord
   run:
-    dir: ${drive.rank_dir:outputs/cache/${now:%Y-%m-%d_%H-%M-%S}}
+    dir: ${drive.rank_dir:${drive.fresh_dir:outputs/cache/${now:%Y-%m-%d_%H-%M-%S}}}
   output_subdir: ${drive.rank_subdir:${drive.hydra_subdir:null,${now:%Y-%m-%d_%H-%M-%S},cache,${hydra.runtime.output_dir}}}
   job_logging:
     handlers:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import os
 import sys
 from contextlib import contextmanager
@@ -27,11 +28,35 @@ def _resumable(resume, kind: str) -> bool:
 
 def _run_dir(resume, fresh: str, kind: str) -> str:
     """``hydra.run.dir`` of a training app (``kind`` names it): a resumed run logs into its own folder, a new one
-    into ``fresh``. ``resume=`` of anything but a run folder of this app sends Hydra to a scratch folder, so that
-    it writes nothing into another app's run (or makes a folder at a mistyped path); the app then refuses."""
+    into a folder of its own made from ``fresh`` (:func:`_fresh_dir`). ``resume=`` of anything but a run folder of
+    this app sends Hydra to a scratch folder, so that it writes nothing into another app's run (or makes a folder
+    at a mistyped path); the app then refuses."""
     if _given(resume):
         return str(resume) if _resumable(resume, kind) else _scratch_dir()
-    return fresh
+    return _fresh_dir(fresh)
+
+
+@cache
+def _fresh_dir(path: str) -> str:
+    """The default folder of a new launch (``outputs/<app>/<time>``), made by this process and so its own:
+    ``path`` if this process creates it, otherwise the first of ``path-1``, ``path-2``, ... it creates. Two
+    launches in the same second (the time has one-second steps) thus get two folders instead of one refused by
+    the other's lock, and a folder already there is never shared. ``hydra.run.dir=`` given on the command line
+    replaces this default, and with it the suffix: that folder is the one asked for, and the run lock decides
+    who gets it. Under torchrun only rank 0 makes the folder (the others log into scratch folders). Cached: one
+    folder per process, however often Hydra resolves its run folder."""
+    if _rank() > 0:
+        return path
+    base = Path(path)
+    base.parent.mkdir(parents=True, exist_ok=True)
+    for attempt in itertools.count():
+        candidate = base if attempt == 0 else base.with_name(f"{base.name}-{attempt}")
+        try:
+            candidate.mkdir()  # atomic: of two processes making the same folder exactly one succeeds
+        except FileExistsError:
+            continue
+        return str(candidate)
+    raise AssertionError("unreachable")
 
 
 def _rank() -> int:
@@ -105,6 +130,7 @@ def _rank_dir(path: str) -> str:
 
 
 OmegaConf.register_new_resolver("drive.run_dir", _run_dir, replace=True)
+OmegaConf.register_new_resolver("drive.fresh_dir", _fresh_dir, replace=True)
 OmegaConf.register_new_resolver("drive.hydra_subdir", _hydra_subdir, replace=True)
 
 
