@@ -73,6 +73,7 @@ LABELS = {  # a configuration -> its row's label, and the order rows are listed 
     "experiment=drive": "DRIVE (the paper): sac_rae, dynamic fusion",
     "experiment=drive_plus_info": "DRIVE+ with the information reward",
     "experiment=drive_plus_dense": "DRIVE+ with fixation supervision on every annotated frame",
+    "experiment=drive_plus_view": "DRIVE+ with the fixation taught by the view's value",
     "experiment=ablation_sl": "sl (supervised losses only)",
     "experiment=drive_td_off": "DRIVE, critic's TD loss off the encoder",
     "experiment=drive_score_sl": "DRIVE, score left to the supervised loss",
