@@ -16,7 +16,7 @@ train:
 
 hydra:
   sweep:
-    dir: multirun/baseline_bench/${now:%Y-%m-%d_%H-%M-%S}
+    dir: ${drive.fresh_dir:multirun/baseline_bench/${now:%Y-%m-%d_%H-%M-%S}}
     subdir: ${hydra.job.override_dirname}
   sweeper:
     params:   # seed outermost: every model gets its first seed before any gets its second

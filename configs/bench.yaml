@@ -26,7 +26,7 @@ train:
 
 hydra:
   sweep:
-    dir: multirun/bench/${now:%Y-%m-%d_%H-%M-%S}
+    dir: ${drive.fresh_dir:multirun/bench/${now:%Y-%m-%d_%H-%M-%S}}
   sweeper:
     params:   # seed outermost: every configuration gets its first seed before any gets its second
       seed: 0,1,2

@@ -26,7 +26,7 @@ hydra:
       file:
         filename: ${drive.rank_log:${drive.job_log:${hydra.runtime.output_dir}/${hydra.job.name}.log,null,cache}}
   sweep:
-    dir: multirun/cache/${now:%Y-%m-%d_%H-%M-%S}
+    dir: ${drive.fresh_dir:multirun/cache/${now:%Y-%m-%d_%H-%M-%S}}
     subdir: ${hydra.job.num}
   job:
     chdir: false

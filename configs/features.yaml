@@ -44,6 +44,9 @@ dtype: float16
 hydra:
   run:
     dir: ${drive.fresh_dir:outputs/features/${now:%Y-%m-%d_%H-%M-%S}}   # a folder of its own, also for two launches in one second
+  sweep:
+    dir: ${drive.fresh_dir:multirun/features/${now:%Y-%m-%d_%H-%M-%S}}
+    subdir: ${hydra.job.num}
   output_subdir: ${drive.hydra_subdir:null,${now:%Y-%m-%d_%H-%M-%S},features,${hydra.runtime.output_dir}}   # Hydra's record and log
   job_logging:   # only in a folder this launch may claim (absent or empty, not held by another process)
     handlers:

@@ -31,7 +31,7 @@ train:
 
 hydra:
   sweep:
-    dir: multirun/learners_bench/${now:%Y-%m-%d_%H-%M-%S}
+    dir: ${drive.fresh_dir:multirun/learners_bench/${now:%Y-%m-%d_%H-%M-%S}}
     subdir: ${hydra.job.override_dirname}
   sweeper:
     params:   # seed outermost: every learner gets its first seed before any gets its second

@@ -40,7 +40,7 @@ hydra:
       file:
         filename: ${drive.rank_log:${drive.job_log:${hydra.runtime.output_dir}/${hydra.job.name}.log,${resume},saliency}}
   sweep:
-    dir: multirun/saliency/${now:%Y-%m-%d_%H-%M-%S}
+    dir: ${drive.fresh_dir:multirun/saliency/${now:%Y-%m-%d_%H-%M-%S}}
     subdir: ${hydra.job.num}
   job:
     chdir: false

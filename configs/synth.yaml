@@ -26,6 +26,9 @@ hydra:
         any knob of the preset: synth.seed=3 synth.scene.noise=0 synth.formats=[dada_small,dad]
   run:
     dir: ${drive.fresh_dir:outputs/synth/${now:%Y-%m-%d_%H-%M-%S}}   # a folder of its own, also for two launches in one second
+  sweep:
+    dir: ${drive.fresh_dir:multirun/synth/${now:%Y-%m-%d_%H-%M-%S}}
+    subdir: ${hydra.job.num}
   output_subdir: ${drive.hydra_subdir:null,${now:%Y-%m-%d_%H-%M-%S},synth,${hydra.runtime.output_dir}}   # Hydra's record and log
   job_logging:   # only in a folder this launch may claim (absent or empty, not held by another process)
     handlers:

@@ -52,7 +52,7 @@ hydra:
       file:
         filename: ${drive.rank_log:${drive.job_log:${hydra.runtime.output_dir}/${hydra.job.name}.log,${resume},agent}}
   sweep:
-    dir: multirun/train/${now:%Y-%m-%d_%H-%M-%S}
+    dir: ${drive.fresh_dir:multirun/train/${now:%Y-%m-%d_%H-%M-%S}}
     subdir: ${hydra.job.num}   # runs are grouped by their overrides (.hydra/overrides.yaml), not by folder name
   job:
     chdir: false

@@ -44,7 +44,10 @@ def _fresh_dir(path: str) -> str:
     the other's lock, and a folder already there is never shared. ``hydra.run.dir=`` given on the command line
     replaces this default, and with it the suffix: that folder is the one asked for, and the run lock decides
     who gets it. Under torchrun only rank 0 makes the folder (the others log into scratch folders). Cached: one
-    folder per process, however often Hydra resolves its run folder."""
+    folder per process, however often Hydra resolves its run folder. A sweep's default folder
+    (``multirun/<app>/<time>``) is made the same way by the launching process; the resolver is registered with
+    OmegaConf's cache, which Hydra copies into every job's config and which travels with it when it is pickled,
+    so a job run by a parallel or cluster launcher in another process reads that folder and makes none."""
     if _rank() > 0:
         return path
     base = Path(path)
@@ -130,7 +133,7 @@ def _rank_dir(path: str) -> str:
 
 
 OmegaConf.register_new_resolver("drive.run_dir", _run_dir, replace=True)
-OmegaConf.register_new_resolver("drive.fresh_dir", _fresh_dir, replace=True)
+OmegaConf.register_new_resolver("drive.fresh_dir", _fresh_dir, replace=True, use_cache=True)
 OmegaConf.register_new_resolver("drive.hydra_subdir", _hydra_subdir, replace=True)
 
 
