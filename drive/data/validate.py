@@ -12,7 +12,8 @@ synthetic extras where they exist: ``risk`` files (one value per video frame, ea
 ``inf``), ``events`` files (every event named once with an integer frame inside the video or -1; a cue not
 before its onset; a positive's onset before its accident frame, a negative without one), ``kinematics``
 files (a finite float32 array of one row per video frame) and ``boxes`` files (one (road users, 6) slice per video
-frame, visible boxes ordered and inside the frame, other rows zero).
+frame, visible boxes ordered and inside the frame, other rows zero); and that each of these kinds is there for
+every clip or for none (the generator writes them all, real data has none: a partial set is a lost file).
 """
 
 from __future__ import annotations
@@ -37,12 +38,20 @@ from .registry import FORMATS, detect_format, open_dataset
 from .transforms import make_transform
 from .video import count_frames, read_image, video_size
 
+#: The synthetic extras, one file per clip each, that the generator writes for every clip and real data has none of.
+EXTRAS = ("risk", "events", "kinematics", "boxes")
+
 #: The role each split name of the layouts plays, for the dataset-level checks of :func:`validate`.
 ROLES = {"training": "train", "validation": "validation", "testing": "test"}
 
 
 class Problems(list):
-    """A list of problem lines, with helpers that turn a :class:`DatasetError` into a line."""
+    """A list of problem lines, with helpers that turn a :class:`DatasetError` into a line; ``extras`` tallies,
+    per kind of synthetic extra, which clips' files are there (:func:`partial_extras` reads it)."""
+
+    def __init__(self, *args):
+        super().__init__(*args)
+        self.extras: dict[str, dict[Path, bool]] = {kind: {} for kind in EXTRAS}
 
     def add(self, path, message: str, line: int | None = None) -> None:
         self.append(str(DatasetError(path, message, line)))
@@ -142,8 +151,35 @@ def _boxes_checks(problems: Problems, path: Path, frames: int, size: tuple[int, 
         problems.add(path, f"has {len(values)} rows, the video {frames} frames (one row per frame)")
 
 
+#: How to put a lost synthetic extra back, where there is a cheaper way than generating the dataset again.
+_REMEDY = {"boxes": "`drive-synth <its preset> out=<the dataset> boxes_only=true` writes the missing boxes files"}
+
+
+def partial_extras(extras: dict[str, dict[Path, bool]], scope: str) -> list[str]:
+    """A kind of synthetic extra that some clips have and others lack: a lost or stray file, since the generator
+    writes every kind for every clip and real data has none. Whatever reads that kind (the explanation metrics,
+    the privileged fixation sources and baselines, the kinematics probes) would skip or refuse the clips without
+    it, after compute has begun. ``extras``: kind -> {a clip's file of that kind: whether it is there};
+    ``scope`` names where they were counted ("the dataset", "split 'testing'"). One line per such kind, naming
+    the first missing file."""
+    problems = []
+    for kind, present in extras.items():
+        missing = [path for path, there in present.items() if not there]
+        if not missing or len(missing) == len(present):
+            continue
+        more = f"; also missing for {len(missing) - 1} more, e.g. {missing[1]}" if len(missing) > 1 else ""
+        problems.append(str(DatasetError(missing[0], (
+            f"no such file, but {len(present) - len(missing)} of the {len(present)} clips of {scope} have their "
+            f"{kind} file{more}: the synthetic generator writes one for every clip (and real data has none), so "
+            f"a file was lost or added; {_REMEDY.get(kind, 'regenerate the dataset')}, or remove every {kind} "
+            "file"))))
+    return problems
+
+
 def _extras_checks(problems: Problems, paths: dict[str, Path], frames: int, label: int, toa: int | None,
                    size: tuple[int, int] | None = None) -> None:
+    for kind in EXTRAS:
+        problems.extras[kind][paths[kind]] = paths[kind].is_file()
     _risk_checks(problems, paths["risk"], frames)
     _events_checks(problems, paths["events"], frames, label, toa)
     _kinematics_checks(problems, paths["kinematics"], frames)
@@ -578,7 +614,8 @@ def validate(root: str | Path, format: str) -> list[str]:
     root = Path(root)
     if not root.is_dir():
         return [str(DatasetError(root, "dataset root is not a folder"))]
-    return list(VALIDATORS[format](root))
+    problems = VALIDATORS[format](root)
+    return [*problems, *partial_extras(problems.extras, "the dataset")]
 
 
 def _split_source(dataset, fmt: str, root: Path, split: str) -> str:
@@ -591,6 +628,19 @@ def _split_source(dataset, fmt: str, root: Path, split: str) -> str:
     if fmt == "dad":
         return str(root / "videos" / dad.split_name(split))
     return dataset.source
+
+
+def extras_of(dataset: VideoClipDataset) -> dict[str, dict[Path, bool]]:
+    """Per kind of synthetic extra, each clip's file of that kind and whether it is there (records sharing a
+    video share its files; a reader without such files lists none)."""
+    extras: dict[str, dict[Path, bool]] = {kind: {} for kind in EXTRAS}
+    for kind in EXTRAS:
+        where = getattr(dataset, f"{kind}_path")
+        for record in dataset.records:
+            path = where(record)
+            if path is not None and path not in extras[kind]:
+                extras[kind][path] = path.is_file()
+    return extras
 
 
 def check_splits(root, fmt, splits: dict[str, str], *, need_both_classes=("validation", "test"),
@@ -608,7 +658,8 @@ def check_splits(root, fmt, splits: dict[str, str], *, need_both_classes=("valid
     Checked: each split opens and holds clips; the ``need_both_classes`` splits hold both labels; and, unless
     ``transform`` fixes the frame size (resize or letterbox), one source frame size across the clips of each
     split and across all the splits (a batch stacks clips; training and evaluation feed one network input
-    size). Sizes are read from one frame per video; no clip is decoded.
+    size); and each kind of synthetic extra present for every clip of a split or for none
+    (:func:`partial_extras`). Sizes are read from one frame per video; no clip is decoded.
 
     Never raises on a data problem: a missing root, list file or video, an unknown split, a layout that cannot
     be detected, each becomes a line ``path[:line]: what is wrong``. An empty list means the splits are usable.
@@ -650,6 +701,7 @@ def check_splits(root, fmt, splits: dict[str, str], *, need_both_classes=("valid
         inventory = SplitInventory(name, tuple(its_roles), _split_source(dataset, fmt, root, name))
         if isinstance(dataset, VideoClipDataset):
             inventory.labels = [record.label for record in dataset.records]
+            problems += partial_extras(extras_of(dataset), f"split {name!r}")
             if transform is None:
                 for record in dataset.records:
                     clip = dataset.frames_path(record)

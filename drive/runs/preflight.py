@@ -13,9 +13,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ..data.base import VideoClipDataset
 from ..data.registry import FORMATS
 from ..data.transforms import TRANSFORMS
-from ..data.validate import check_splits
+from ..data.validate import check_splits, extras_of, partial_extras
 from ..env.config import EnvConfig
 from ..env.fixation import source_problems
 from ..vision.attention import FUSIONS
@@ -189,16 +190,20 @@ def world_problems(world_size: int, batch_key: str, batch: int | None, clips: in
 def oracle_problems(data, split: str, names: list[str]) -> list[str]:
     """What keeps the privileged baselines ``names`` from scoring ``split``: the TTC ``oracle`` needs every
     clip's ``risk/`` file (see :func:`risk_problems`), the event oracles the clips' synthetic events (checked on
-    the split's first clip: a dataset holds them for every clip or for none)."""
+    the split's first clip, and every clip's file is there: a split that has them for some clips only is
+    refused)."""
     problems = risk_problems(data, split) if "oracle" in names else []
     events = [n for n in names if n != "oracle"]
     if events:
         from ..data import open_split
 
-        clip = open_split(data, split)[0]
+        dataset = open_split(data, split)
+        clip = dataset[0]
         if "onset" not in clip.meta:
             problems.append(f"{data.root} [{split}]: {', '.join(events)} need(s) the clips' events files (synthetic "
                             f"data only); clip {clip.video_id} has none")
+        elif isinstance(dataset, VideoClipDataset):
+            problems += partial_extras({"events": extras_of(dataset)["events"]}, f"split {split!r}")
     return problems
 
 

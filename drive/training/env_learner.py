@@ -194,7 +194,8 @@ def check_train(cfg, learner: type[EnvWorkspace] | None, prepare=None, world_siz
     _with_data(problems, data, prepare, {"train": data.train_split, "validation": data.val_split,
                                          "test": data.test_split}, need_both_classes=("validation", "test"))
     if cfg.env.fixation_source in PRIVILEGED_SOURCES and len(problems) == before and Path(data.root).exists():
-        # the ground truth the source reads, on each split's first clip (a dataset has it for every clip or none)
+        # the ground truth the source reads, on each split's first clip (check_splits above refused a split
+        # whose extras are there for some clips only)
         firsts = [open_split(data, split, maps=False)[0] for split in (data.train_split, data.val_split,
                                                                          data.test_split)]
         problems += source_problems(cfg.env, firsts)

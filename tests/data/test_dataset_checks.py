@@ -335,6 +335,72 @@ def test_check_splits_names_a_missing_video(copy):
     assert problems == [f"{video}: video file not found"]
 
 
+# ------------------------------------------------------------------------------------------------ extras
+
+
+def _extras(root: Path, kind: str) -> list[Path]:
+    return sorted(p for p in (root / kind).rglob("*") if p.is_file())
+
+
+def test_a_lost_extra_file_is_named_by_validate_and_by_the_runs_check(copy):
+    """The generator writes every synthetic extra for every clip; one boxes file gone would make the
+    explanation metrics skip that clip, and the hazard oracle refuse it mid-run: both checks name it first."""
+    root = copy("dad")
+    boxes = _extras(root, "boxes")
+    tested = [p for p in boxes if p.parts[-3] == "testing"]
+    assert len(boxes) > len(tested) >= 2
+    tested[0].unlink()
+    expected = (f"{tested[0]}: no such file, but {len(boxes) - 1} of the {len(boxes)} clips of the dataset have "
+                "their boxes file: the synthetic generator writes one for every clip (and real data has none), so "
+                "a file was lost or added; `drive-synth <its preset> out=<the dataset> boxes_only=true` writes the missing "
+                "boxes files, or remove every boxes file")
+    assert validate(root, "dad") == [expected]
+    assert check_splits(root, "dad", DAD_ROLES) == [expected.replace(
+        f"{len(boxes) - 1} of the {len(boxes)} clips of the dataset",
+        f"{len(tested) - 1} of the {len(tested)} clips of split 'testing'")]
+    tested[1].unlink()
+    problem, = validate(root, "dad")  # one line for the kind: the first missing file, and how many more
+    first, other = (tested[0], tested[1]) if problem.startswith(str(tested[0])) else (tested[1], tested[0])
+    assert problem.startswith(f"{first}: no such file, but {len(boxes) - 2} of the {len(boxes)} clips")
+    assert f"also missing for 1 more, e.g. {other}:" in problem
+
+
+def test_the_event_oracles_check_every_clips_events_file_not_only_the_first(copy):
+    from drive.data import DataConfig
+    from drive.runs.preflight import oracle_problems
+
+    root = copy("dad")
+    data = DataConfig(root=str(root), format="dad", synthetic_preset=None)
+    assert oracle_problems(data, "testing", ["onset"]) == []
+    first_clip = open_dataset(root, "dad", "testing")[0].video_id  # the clip a first-clip check reads
+    last = next(p for p in sorted((root / "events" / "testing").rglob("*.txt"))
+                if f"{p.parent.name}/{p.stem}" not in first_clip)
+    last.unlink()
+    problem, = oracle_problems(data, "testing", ["onset"])
+    assert problem.startswith(f"{last}: no such file, but ") and "clips of split 'testing'" in problem
+
+
+def test_extras_are_fine_for_every_clip_or_for_none(copy):
+    root = copy("dada_small")
+    for kind in validation.EXTRAS:  # real data: no synthetic extras at all
+        shutil.rmtree(root / "training" / kind)
+    assert validate(root, "dada_small") != []  # the other phases still have them: a partial set
+    for phase in ("validation", "testing"):
+        for kind in validation.EXTRAS:
+            shutil.rmtree(root / phase / kind)
+    assert validate(root, "dada_small") == []
+    assert check_splits(root, "dada_small", DADA_ROLES) == []
+
+
+def test_one_kind_lost_is_reported_for_that_kind_only(copy):
+    root = copy("dada2000")
+    lost = sorted(root.glob("*/*/events.txt"))  # dada2000 keeps a clip's extras in its own folder
+    assert len(lost) >= 2
+    lost[0].unlink()
+    problems = validate(root, "dada2000")
+    assert len(problems) == 1 and problems[0].startswith(f"{lost[0]}: no such file") and "events file" in problems[0]
+
+
 # ------------------------------------------------------------------------------------------------ CLI
 
 

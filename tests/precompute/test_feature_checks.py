@@ -41,10 +41,9 @@ def test_clips_without_ground_truth_boxes_in_any_split_are_named_before_any_fold
     out = tmp_path / "out"
     with pytest.raises(PreflightError) as caught:
         write_features(config(copied, tiny_saliency, out, source=source))
-    text = str(caught.value)
-    for path in (later, tested):
-        video = f"{path.parent.name}/{path.name.removesuffix('_boxes.npy')}"
-        assert f"{path}: clip {video} has no ground-truth boxes" in text
+    text = str(caught.value)  # the data check's: each split's boxes are there for every clip or for none
+    for path, split in ((later, "training"), (tested, "testing")):
+        assert f"{path}: no such file, but " in text and f"clips of split {split!r} have their boxes file" in text
     assert "boxes_only=true" in text and len(caught.value.problems) == 2
     assert not out.exists()
 

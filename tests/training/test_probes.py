@@ -104,6 +104,6 @@ def test_a_clip_without_kinematics_in_any_split_is_refused_before_compute(tiny_r
     missing.unlink()
     with pytest.raises(PreflightError) as err:
         train_probe(config(root, "unused", features="kinematics"), tmp_path / "run")
-    assert "testing: 1 of 4 clips have no 'kinematics' file" in str(err.value)
-    assert str(missing) in str(err.value) and "probe.features=kinematics needs" in str(err.value)
+    assert f"{missing}: no such file, but 3 of the 4 clips of split 'testing' have their kinematics file" in str(
+        err.value)  # the data check's, before the probe's own
     assert not (tmp_path / "run").exists() or not (tmp_path / "run" / "checkpoints").exists()
