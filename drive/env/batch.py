@@ -101,8 +101,11 @@ class BatchDashCamEnv:
         height, width = clip.size
         cfg = self.config
         seed = self.fixation_seed if cfg.fixation_seed is None else cfg.fixation_seed
-        looks = source_fixations(cfg.fixation_source, clip, seed, cfg.fixation_walk_step)  # refuses before compute
-        bottom_up, features = self.observer.bottom_up(clip.frames)
+        peak = cfg.fixation_source == "salient_peak"  # the one source that reads the bottom-up maps
+        looks = None if peak else source_fixations(cfg.fixation_source, clip, seed, cfg.fixation_walk_step)
+        bottom_up, features = self.observer.bottom_up(clip.frames)  # (a clip a source refuses stops before this)
+        if peak:
+            looks = source_fixations("salient_peak", clip, bottom_up=bottom_up[:, 0].cpu().numpy())
         box = clip.meta.get("content_box", (0, 0, height, width))
         return Episode(
             clip=clip, index=index,

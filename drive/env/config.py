@@ -90,7 +90,8 @@ class EnvConfig:
     previous point where it is not visible); the road ahead before the onset, on negatives and on clips without
     a hazard. "road_ahead": the centre of the picture at every step, where the synthetic drivers look when nothing
     draws their eyes. "random_walk": from the road ahead, Gaussian steps of std ``fixation_walk_step``, clipped to
-    the picture, seeded by ``fixation_seed``. "human" and "hazard_oracle" are privileged: they read the ground
+    the picture, seeded by ``fixation_seed``. "salient_peak": the highest peak of frame k's bottom-up saliency map
+    (the env's own, no ground truth). "human" and "hazard_oracle" are privileged: they read the ground
     truth of the frame about to be seen, which no real test clip has (not available on real data); a clip without
     it (no fixations; no boxes or events: real data) is refused before its saliency pass, never played with a
     fallback."""

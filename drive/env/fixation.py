@@ -18,6 +18,10 @@ at frame k = min(t + 1, T - 1), the frame whose ground truth the fixation reward
   after the onset, at a frame where the hazard is not visible, the previous step's point. The hazard is the
   road user that :func:`drive.evaluation.explanation.target_user` names (the last row of ``meta["boxes"]``).
 * "road_ahead": the road ahead at every step (:func:`road_ahead`).
+* "salient_peak": the highest peak of frame k's bottom-up saliency map (:func:`saliency_peaks`), the classic
+  bottom-up gaze: look where the frame stands out most. It reads no ground truth, only the env's own bottom-up
+  pass, so it is the one source besides the policy that real test clips allow; it is computed from the clip's
+  bottom-up maps right after they are (:func:`source_fixations` with ``bottom_up``).
 * "random_walk": from the road ahead, independent Gaussian steps of std ``EnvConfig.fixation_walk_step`` times
   the picture's width (x) and height (y), each point clipped to the picture; the steps are drawn from
   ``numpy.random.default_rng([seed, crc32(video_id)])``, so a clip's walk depends only on the seed and the clip
@@ -38,7 +42,7 @@ import numpy as np
 
 from ..data import Clip
 
-FIXATION_SOURCES = ("policy", "human", "hazard_oracle", "road_ahead", "random_walk")
+FIXATION_SOURCES = ("policy", "human", "hazard_oracle", "road_ahead", "random_walk", "salient_peak")
 #: The sources that read ground truth no real test clip has.
 PRIVILEGED_SOURCES = ("human", "hazard_oracle")
 
@@ -109,10 +113,12 @@ def walk_seed(seed: int, video_id: str) -> list[int]:
     return [int(seed) & 0xFFFFFFFFFFFFFFFF, zlib.crc32(str(video_id).encode())]
 
 
-def source_fixations(source: str, clip: Clip, seed: int = 0, walk_step: float = 0.05) -> np.ndarray | None:
+def source_fixations(source: str, clip: Clip, seed: int = 0, walk_step: float = 0.05,
+                     bottom_up: np.ndarray | None = None, spacing: float = 1.0) -> np.ndarray | None:
     """(T, 2) float64 pixels: the point each step of ``clip`` foveates the next frame at under ``source`` (see the
-    module's docstring); None for "policy" (the agent's action). Raises ValueError for a clip that lacks the
-    ground truth the source reads (:func:`truth_problem`) or an unknown source."""
+    module's docstring); None for "policy" (the agent's action). "salient_peak" needs ``bottom_up``, the clip's
+    (T, h, w) bottom-up maps (``spacing`` does not matter for one peak). Raises ValueError for a clip that lacks
+    the ground truth the source reads (:func:`truth_problem`) or an unknown source."""
     if source == "policy":
         return None
     if source not in FIXATION_SOURCES:
@@ -126,6 +132,12 @@ def source_fixations(source: str, clip: Clip, seed: int = 0, walk_step: float = 
     nxt = np.minimum(np.arange(steps) + 1, steps - 1)  # the frame each step chooses where to look at
     if source == "road_ahead":
         out[:] = ahead
+    elif source == "salient_peak":
+        if bottom_up is None or np.ndim(bottom_up) != 3 or len(bottom_up) != steps:
+            raise ValueError(f"env.fixation_source=salient_peak needs the clip's (T={steps}, h, w) bottom-up maps, "
+                             f"got {None if bottom_up is None else np.shape(bottom_up)}")
+        for t, k in enumerate(nxt):
+            out[t] = saliency_peaks(bottom_up[k], 1, clip.size, spacing)[0]
     elif source == "human":
         previous = ahead
         for t, k in enumerate(nxt):

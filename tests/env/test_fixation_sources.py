@@ -81,6 +81,30 @@ def test_each_source_gives_its_worked_sequence():
     assert source_fixations("policy", clip) is None
 
 
+def test_the_salient_peak_is_each_next_frames_highest_bottom_up_cell():
+    # 2 x 4 maps of a 32 x 64 frame: a cell (i, j) stands for ((j + 0.5) * 16, (i + 0.5) * 16)
+    maps = np.zeros((5, 2, 4))
+    for k, (i, j) in enumerate([(0, 0), (1, 3), (0, 2), (1, 0), (0, 1)]):
+        maps[k, i, j] = 1.0
+    maps[2, 1, 1] = 0.5  # a lower peak is not the one looked at
+    # step t looks at frame k = 1, 2, 3, 4, 4: the peaks (1, 3), (0, 2), (1, 0), (0, 1), (0, 1)
+    np.testing.assert_allclose(source_fixations("salient_peak", hand_clip(), bottom_up=maps),
+                               [[56, 24], [40, 8], [8, 24], [24, 8], [24, 8]])
+    with pytest.raises(ValueError, match="needs the clip's \\(T=5, h, w\\) bottom-up maps, got None"):
+        source_fixations("salient_peak", hand_clip())
+
+
+def test_the_env_looks_at_the_salient_peak_of_its_own_bottom_up_maps(observer):
+    clip, actions = hand_clip(label=0, boxes=False), agent_actions(5)  # no ground truth needed: real data allows it
+    peak = played([clip], observer, actions, fixation_source="salient_peak")
+    bottom_up, _ = observer.bottom_up(clip.frames)
+    np.testing.assert_allclose(peak["fixation"][0], source_fixations("salient_peak", clip,
+                                                                     bottom_up=bottom_up[:, 0].numpy()), atol=1e-5)
+    policy = played([clip], observer, actions)
+    np.testing.assert_array_equal(peak["policy_fixation"], policy["fixation"])
+    np.testing.assert_array_equal(peak["reward"], policy["reward"])
+
+
 def test_the_hazard_is_the_explanation_metrics_target():
     for clip in default_dataset():
         row, role = target_user(clip.meta, clip.label)
@@ -159,11 +183,11 @@ def test_a_clip_without_the_truth_is_refused_before_compute(observer, monkeypatc
         assert len(source_problems(env.config, [clip])) == 1
     assert not calls  # refused before the saliency pass
     with pytest.raises(ValueError, match="env.fixation_source='hazard' is unknown; choose one of policy, human, "
-                                         "hazard_oracle, road_ahead, random_walk"):
+                                         "hazard_oracle, road_ahead, random_walk, salient_peak"):
         BatchDashCamEnv([hand_clip()], observer, EnvConfig(fixation_source="hazard"))
     assert source_problems(EnvConfig(fixation_source="humans"))[0].startswith("env.fixation_source='humans'")
     assert source_problems(EnvConfig(fixation_walk_step=-1.0)) and not source_problems(EnvConfig())
-    assert set(FIXATION_SOURCES) == {"policy", "human", "hazard_oracle", "road_ahead", "random_walk"}
+    assert set(FIXATION_SOURCES) == {"policy", "human", "hazard_oracle", "road_ahead", "random_walk", "salient_peak"}
 
 
 def test_the_gymnasium_env_seeds_the_walk_with_reset():
