@@ -7,6 +7,7 @@ import argparse
 import dataclasses
 import json
 
+import numpy as np
 import pytest
 import torch
 
@@ -16,7 +17,7 @@ from drive.data import DataConfig, open_split
 from drive.data.synthetic import generate_dataset
 from drive.data.synthetic.pipeline import load_preset
 from drive.env import EnvConfig, make_observer
-from drive.evaluation.dumps import played_dump
+from drive.evaluation.dumps import load_dump, played_dump
 from drive.evaluation.explanation import explanation_metrics
 from drive.evaluation.protocols import evaluate
 from drive.inference.episodes import play_dataset
@@ -210,3 +211,51 @@ def test_writing_into_the_run_waits_for_no_one_and_takes_its_lock(tiny_run, caps
     assert (tiny_run / "fusion.md").is_file() and not (tiny_run / LOCK).exists()
     for name in ("fusion.md", "fusion.json", "fusion.png"):
         os.unlink(tiny_run / name)  # the module's other tests see the run as trained
+
+
+# ------------------------------------------------------------------------------------- scripts/peak_coverage.py
+
+
+def test_the_best_candidate_is_the_one_nearest_the_box_by_hand():
+    from ..evaluation.builders import script
+
+    module = script("peak_coverage")
+    candidates = np.array([[[0, 0], [10, 10], [30, 30]],   # step 0 looks at frame 1: its box holds (30, 30)
+                           [[0, 0], [12, 0], [50, 50]],    # step 1, frame 2: (12, 0) is 2 px from the box
+                           [[5, 5], [6, 6], [7, 7]]], float)  # step 2, frame 2 again (the last frame)
+    # frame 2's box: x in [0, 10], y in [10, 20]
+    boxes = np.array([[np.nan] * 4, [25, 25, 35, 35], [0, 10, 10, 20]], float)
+    np.testing.assert_allclose(module.best_candidates(candidates, boxes), [[30, 30], [0, 0], [7, 7]])
+    # step 1: (0, 0) is 10 px above the box, (12, 0) sqrt(2^2 + 10^2): the first; step 2: (7, 7), 3 px, nearest
+    np.testing.assert_allclose(module.box_distance(candidates[1], boxes[2]), [10, np.hypot(2, 10), np.hypot(40, 30)])
+    no_box = np.full((3, 4), np.nan)
+    np.testing.assert_allclose(module.best_candidates(candidates, no_box), candidates[:, 0])
+    np.testing.assert_array_equal(module.looks(np.arange(4)), [1, 2, 3, 3])
+
+
+def test_peak_coverage_on_a_run_reproduces_the_road_ahead_and_bounds_every_rank(tiny_run, capsys):
+    from drive.env.fixation import road_ahead
+
+    from ..evaluation.builders import script
+
+    module = script("peak_coverage")
+    result = module.coverage(tiny_run, peaks=2)
+    assert list(result) == ["road ahead", "peak 1", "peak 2", "best of road ahead + top 2 (privileged)"]
+    dump = load_dump(tiny_run / "test_scores.npz")
+    ahead = [np.broadcast_to(road_ahead((0.0, 0.0, float(h), float(w))), f.shape)
+             for f, (h, w) in zip(dump["fixations"], dump["frame_size"], strict=True)]
+    assert result["road ahead"] == explanation_metrics({**dump, "fixations": ahead})  # the run's own metrics code
+    key = "explain_hazard_hit_rate"
+    assert key in result["road ahead"]
+    best = result["best of road ahead + top 2 (privileged)"][key]
+    assert all(best >= rows[key] for rows in result.values())
+    assert module.main([str(tiny_run), "--peaks", "2"]) == 0
+    assert "| peak 2 |" in capsys.readouterr().out
+
+
+def test_peak_coverage_refuses_what_is_no_run(tmp_path, capsys):
+    from ..evaluation.builders import script
+
+    assert script("peak_coverage").main([str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "Traceback" not in err
