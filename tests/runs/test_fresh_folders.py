@@ -53,13 +53,18 @@ def test_two_launches_in_the_same_second_get_two_folders(tmp_path):
         assert made == [base, f"{base}-1"], (trial, made)
 
 
-def _run_dirs() -> dict[str, str]:
+def _dirs(mode: str) -> dict[str, str]:
+    """Each app config's ``hydra.<mode>.dir`` (``mode``: run or sweep), by config file, where it sets one."""
     dirs = {}
     for path in sorted(Path(CONFIGS).glob("*.yaml")):
-        run = ((yaml.safe_load(path.read_text()) or {}).get("hydra") or {}).get("run") or {}
-        if "dir" in run:
-            dirs[path.name] = str(run["dir"])
+        node = ((yaml.safe_load(path.read_text()) or {}).get("hydra") or {}).get(mode) or {}
+        if "dir" in node:
+            dirs[path.name] = str(node["dir"])
     return dirs
+
+
+def _run_dirs() -> dict[str, str]:
+    return _dirs("run")
 
 
 @pytest.mark.parametrize("name", sorted(n for n, d in _run_dirs().items() if "${now:" in d))
@@ -69,12 +74,7 @@ def test_every_apps_timestamped_run_folder_is_made_fresh(name):
 
 
 def _sweep_dirs() -> dict[str, str]:
-    dirs = {}
-    for path in sorted(Path(CONFIGS).glob("*.yaml")):
-        sweep = ((yaml.safe_load(path.read_text()) or {}).get("hydra") or {}).get("sweep") or {}
-        if "dir" in sweep:
-            dirs[path.name] = str(sweep["dir"])
-    return dirs
+    return _dirs("sweep")
 
 
 @pytest.mark.parametrize("name", sorted(n for n, d in _sweep_dirs().items() if "${now:" in d))
