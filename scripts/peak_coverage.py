@@ -27,88 +27,57 @@ from pathlib import Path
 
 import numpy as np
 
+from drive.env.fixation import looked_frames, view_candidates
 from drive.evaluation.dumps import load_dump
-from drive.evaluation.explanation import explanation_metrics
+from drive.evaluation.explanation import box_distance, explanation_metrics
 
 COLUMNS = (("explain_hazard_hit_rate", "hazard hit rate"), ("explain_hazard_first_hit_lead", "first-hit lead s"),
            ("explain_near_miss_hit_rate", "near-miss hit rate"))
-
-
-def box_distance(points: np.ndarray, box: np.ndarray) -> np.ndarray:
-    """(K,) pixels from each of ``points`` (K, 2) to the box ``(x1, y1, x2, y2)`` (0 inside; NaN for a NaN box),
-    the distance :func:`drive.evaluation.explanation.fovea_hits` compares with the fovea's radius."""
-    x1, y1, x2, y2 = np.asarray(box, np.float64)
-    dx = np.maximum(np.maximum(x1 - points[:, 0], points[:, 0] - x2), 0.0)
-    dy = np.maximum(np.maximum(y1 - points[:, 1], points[:, 1] - y2), 0.0)
-    return np.hypot(dx, dy)
 
 
 def best_candidates(candidates: np.ndarray, boxes: np.ndarray) -> np.ndarray:
     """(T, 2): at every step t the one of ``candidates[t]`` (T, K, 2) nearest the target's box of the frame it
     looks at, ``boxes[min(t + 1, T - 1)]`` (T, 4, NaN where the target is not visible); the first candidate
     where no box is visible, or where several are equally near (inside the box: distance 0)."""
-    steps = len(candidates)
-    out = candidates[:, 0].astype(np.float64).copy()
-    for t in range(steps):
-        box = boxes[min(t + 1, steps - 1)]
-        if np.all(np.isfinite(box)):
-            out[t] = candidates[t, int(np.argmin(box_distance(candidates[t], box)))]
-    return out
-
-
-def looks(per_frame: np.ndarray) -> np.ndarray:
-    """(T, ...) points of frame k -> what step t foveates: frame min(t + 1, T - 1)'s point (the sources' rule)."""
-    steps = len(per_frame)
-    return per_frame[np.minimum(np.arange(steps) + 1, steps - 1)]
-
-
-def clip_candidates(frames_bottom_up: np.ndarray, size: tuple[int, int], box, peaks: int) -> np.ndarray:
-    """(T, 1 + peaks, 2) frame pixels: per frame, the road ahead of the picture ``box`` (top, left, rows, cols),
-    then the bottom-up map's ``peaks`` highest peaks a fovea's width apart (``candidate_fixations``' spacing)."""
-    from drive.env.fixation import road_ahead, saliency_peaks
-    from drive.vision.foveation import default_sigma
-
-    spacing = default_sigma(*size)
-    ahead = road_ahead(tuple(float(v) for v in box))
-    return np.stack([np.concatenate([ahead[None], saliency_peaks(m, peaks, size, spacing)])
-                     for m in frames_bottom_up])
+    seen = boxes[looked_frames(len(candidates))]
+    distance = box_distance(candidates, seen[:, None, :])  # (T, K); NaN rows: no box
+    best = np.where(np.isnan(distance).all(axis=1), 0, np.argmin(np.nan_to_num(distance, nan=np.inf), axis=1))
+    return candidates[np.arange(len(candidates)), best].astype(np.float64)
 
 
 def coverage(run_dir: Path, peaks: int = 3, max_clips: int | None = None) -> dict[str, dict[str, float]]:
     """Row name -> its explanation metrics (see the module's docstring)."""
     from drive.env import make_observer
     from drive.reporting.fusion import load_run, open_played_split
+    from drive.vision.foveation import default_sigma
     from drive.vision.saliency.config import SaliencyModelConfig, build_model
 
     cfg, _, _, _ = load_run(run_dir)
-    if cfg.env.foveation_sigma:
-        raise SystemExit(f"error: {run_dir}: env.foveation_sigma={cfg.env.foveation_sigma}; this script spaces the "
-                         "peaks by the default fovea (min(H, W) / 6)")
     dump = load_dump(run_dir / "test_scores.npz")
     order = {video: i for i, video in enumerate(dump["video_ids"])}
     dataset = open_played_split(cfg, "test", max_clips)
     observer = make_observer(build_model(SaliencyModelConfig(checkpoint=cfg.saliency.checkpoint)).eval(), cfg.env,
                              "cpu")
-    rows: dict[str, list[np.ndarray]] = {}
+    best_row = f"best of road ahead + top {peaks} (privileged)"
+    rows: dict[str, list[np.ndarray]] = {name: [] for name in
+                                         ["road ahead", *(f"peak {r}" for r in range(1, peaks + 1)), best_row]}
     kept = []
     for j in range(len(dataset)):
         clip = dataset[j]
-        i = order[clip.video_id]
-        kept.append(i)
-        bottom_up, _ = observer.bottom_up(clip.frames)
-        box = clip.meta.get("content_box", (0, 0, *clip.size))
-        candidates = clip_candidates(bottom_up[:, 0].cpu().numpy(), clip.size, box, peaks)
-        seen = looks(candidates)  # (T, 1 + peaks, 2): what each step would foveate
-        rows.setdefault("road ahead", []).append(seen[:, 0])
-        for r in range(1, peaks + 1):
-            rows.setdefault(f"peak {r}", []).append(seen[:, r])
-        rows.setdefault(f"best of road ahead + top {peaks} (privileged)", []).append(
-            best_candidates(seen, np.asarray(dump["target_boxes"][i], np.float64)))
-    picked = {key: (value if not isinstance(value, list) else [value[i] for i in kept])
-              for key, value in dump.items()}
-    picked = {key: (np.asarray(value)[kept] if isinstance(value, np.ndarray) and np.ndim(value) > 0
-                    and len(value) == len(dump["labels"]) else value) for key, value in picked.items()}
-    return {name: explanation_metrics({**picked, "fixations": points}) for name, points in rows.items()}
+        kept.append(order[clip.video_id])
+        maps = observer.bottom_up(clip.frames)[0][:, 0].cpu().numpy()
+        box = tuple(float(v) for v in clip.meta.get("content_box", (0, 0, *clip.size)))
+        spacing = cfg.env.foveation_sigma or default_sigma(*clip.size)  # as the env spaces its candidates
+        per_frame = np.stack([view_candidates(m, clip.size, box, peaks, spacing) for m in maps])
+        seen = per_frame[looked_frames(len(per_frame))]  # (T, 1 + peaks, 2): what each step would foveate
+        for r, name in enumerate(list(rows)[:-1]):
+            rows[name].append(seen[:, r])
+        rows[best_row].append(best_candidates(seen, np.asarray(dump["target_boxes"][kept[-1]], np.float64)))
+    clips = len(dump["labels"])
+    played = {key: [value[i] for i in kept] if isinstance(value, list)
+              else value[kept] if isinstance(value, np.ndarray) and value.ndim and len(value) == clips else value
+              for key, value in dump.items()}  # the dump's clips in the order played
+    return {name: explanation_metrics({**played, "fixations": points}) for name, points in rows.items()}
 
 
 def markdown(result: dict[str, dict[str, float]]) -> str:

@@ -254,7 +254,7 @@ class BatchDashCamEnv:
         own point ``own`` (B, 2) first, then the road ahead, then the ``peaks`` highest peaks of the next frame's
         bottom-up map (:func:`~drive.env.fixation.saliency_peaks`, a fovea's width apart). None of them reads
         ground truth. A slot without a next frame gets its own point throughout."""
-        from .fixation import road_ahead, saliency_peaks
+        from .fixation import view_candidates
         from ..vision.foveation import default_sigma
 
         rows = []
@@ -266,9 +266,7 @@ class BatchDashCamEnv:
             height, width = episode.clip.size
             spacing = self.config.foveation_sigma or default_sigma(height, width)
             box = tuple(float(v) for v in episode.box.tolist())
-            others = np.concatenate([road_ahead(box)[None],
-                                     saliency_peaks(episode.bottom_up[k, 0].cpu().numpy(), peaks, (height, width),
-                                                    spacing)])
+            others = view_candidates(episode.bottom_up[k, 0].cpu().numpy(), (height, width), box, peaks, spacing)
             rows.append(torch.cat([point[None], torch.as_tensor(others, dtype=point.dtype, device=point.device)]))
         return torch.stack(rows)
 

@@ -113,11 +113,16 @@ def walk_seed(seed: int, video_id: str) -> list[int]:
     return [int(seed) & 0xFFFFFFFFFFFFFFFF, zlib.crc32(str(video_id).encode())]
 
 
+def looked_frames(steps: int) -> np.ndarray:
+    """(steps,) the frame each step chooses where to look at: k = min(t + 1, T - 1)."""
+    return np.minimum(np.arange(steps) + 1, steps - 1)
+
+
 def source_fixations(source: str, clip: Clip, seed: int = 0, walk_step: float = 0.05,
-                     bottom_up: np.ndarray | None = None, spacing: float = 1.0) -> np.ndarray | None:
+                     bottom_up: np.ndarray | None = None) -> np.ndarray | None:
     """(T, 2) float64 pixels: the point each step of ``clip`` foveates the next frame at under ``source`` (see the
     module's docstring); None for "policy" (the agent's action). "salient_peak" needs ``bottom_up``, the clip's
-    (T, h, w) bottom-up maps (``spacing`` does not matter for one peak). Raises ValueError for a clip that lacks
+    (T, h, w) bottom-up maps. Raises ValueError for a clip that lacks
     the ground truth the source reads (:func:`truth_problem`) or an unknown source."""
     if source == "policy":
         return None
@@ -129,7 +134,7 @@ def source_fixations(source: str, clip: Clip, seed: int = 0, walk_step: float = 
     box = content_box(clip)
     ahead = road_ahead(box)
     out = np.empty((steps, 2), np.float64)
-    nxt = np.minimum(np.arange(steps) + 1, steps - 1)  # the frame each step chooses where to look at
+    nxt = looked_frames(steps)
     if source == "road_ahead":
         out[:] = ahead
     elif source == "salient_peak":
@@ -137,7 +142,7 @@ def source_fixations(source: str, clip: Clip, seed: int = 0, walk_step: float = 
             raise ValueError(f"env.fixation_source=salient_peak needs the clip's (T={steps}, h, w) bottom-up maps, "
                              f"got {None if bottom_up is None else np.shape(bottom_up)}")
         for t, k in enumerate(nxt):
-            out[t] = saliency_peaks(bottom_up[k], 1, clip.size, spacing)[0]
+            out[t] = saliency_peaks(bottom_up[k], 1, clip.size, spacing=1.0)[0]  # one peak: no spacing
     elif source == "human":
         previous = ahead
         for t, k in enumerate(nxt):
@@ -195,3 +200,14 @@ def saliency_peaks(saliency: np.ndarray, count: int, frame_size: tuple[int, int]
         free[i, j] = False
         free &= (grid_x - point[0]) ** 2 + (grid_y - point[1]) ** 2 >= spacing**2
     return np.stack(peaks)
+
+
+def view_candidates(bottom_up: np.ndarray, frame_size: tuple[int, int], box: tuple[float, float, float, float],
+                    peaks: int, spacing: float) -> np.ndarray:
+    """(1 + peaks, 2) float64 pixels: the candidate views of a frame that read no ground truth, the road ahead of
+    the picture ``box`` (top, left, rows, cols), then the ``peaks`` highest peaks of its bottom-up map (h, w),
+    ``spacing`` pixels apart (:func:`saliency_peaks`); ``peaks`` 0 gives the road ahead alone."""
+    ahead = road_ahead(box)[None]
+    if peaks == 0:
+        return ahead
+    return np.concatenate([ahead, saliency_peaks(bottom_up, peaks, frame_size, spacing)])

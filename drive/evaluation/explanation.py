@@ -115,6 +115,17 @@ def step_saliency(pred: np.ndarray, gt: np.ndarray, fixation: np.ndarray | None 
 # --------------------------------------------------------------------------------------------------------------
 
 
+def box_distance(points: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """Pixels from each point (..., 2) to its box (..., 4) ``(x1, y1, x2, y2)`` (broadcast): 0 inside, NaN for a
+    NaN box. Example: (0, 0) to the box (3, 4, 9, 9) is 5."""
+    points, boxes = np.asarray(points, np.float64), np.asarray(boxes, np.float64)
+    x, y = points[..., 0], points[..., 1]
+    with np.errstate(invalid="ignore"):
+        dx = np.maximum(np.maximum(boxes[..., 0] - x, x - boxes[..., 2]), 0.0)
+        dy = np.maximum(np.maximum(boxes[..., 1] - y, y - boxes[..., 3]), 0.0)
+    return np.hypot(dx, dy)
+
+
 def fovea_hits(fixations: np.ndarray, boxes: np.ndarray, radius: float) -> np.ndarray:
     """(T,) bool: at frame k, whether the fovea, centred where the agent chose at step k - 1 to look at frame k
     (``fixations[k - 1]``, pixels), lies within ``radius`` pixels of the target's box of frame k (``boxes[k]``,
@@ -124,12 +135,8 @@ def fovea_hits(fixations: np.ndarray, boxes: np.ndarray, radius: float) -> np.nd
     hits = np.zeros(len(boxes), bool)
     if len(boxes) < 2:
         return hits
-    x, y = fixations[:-1, 0], fixations[:-1, 1]
-    x1, y1, x2, y2 = boxes[1:].T
     with np.errstate(invalid="ignore"):
-        dx = np.maximum(np.maximum(x1 - x, x - x2), 0.0)
-        dy = np.maximum(np.maximum(y1 - y, y - y2), 0.0)
-        hits[1:] = np.hypot(dx, dy) <= radius  # NaN (no box) compares False
+        hits[1:] = box_distance(fixations[:-1], boxes[1:]) <= radius  # NaN (no box) compares False
     return hits
 
 

@@ -12,6 +12,7 @@ from drive.evaluation.explanation import (
     box_mass,
     describe,
     explanation_metrics,
+    box_distance,
     fovea_hits,
     step_saliency,
     target_user,
@@ -54,6 +55,11 @@ def _target_dump():
     return _dump([5, 5, 4], [1, 1, 0], [4, 4, -1], fixations=fixations, target_boxes=boxes, target_mass=mass,
                  target_share=share, target_roles=np.array([1, 1, 2]), fovea_radius=np.ones(3, np.float32),
                  onsets=np.array([1, 1, -1]), near_miss_onsets=np.array([-1, -1, 2]))
+
+
+def test_box_distance_by_hand():
+    np.testing.assert_allclose(box_distance([[0, 0], [5, 5], [12, 13]], [3, 4, 9, 9]), [5, 0, 5])
+    assert np.isnan(box_distance([0, 0], [np.nan] * 4))
 
 
 def test_fovea_hits_by_hand():

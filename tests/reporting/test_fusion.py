@@ -217,6 +217,9 @@ def test_writing_into_the_run_waits_for_no_one_and_takes_its_lock(tiny_run, caps
 
 
 def test_the_best_candidate_is_the_one_nearest_the_box_by_hand():
+    from drive.env.fixation import looked_frames
+    from drive.evaluation.explanation import box_distance
+
     from ..evaluation.builders import script
 
     module = script("peak_coverage")
@@ -227,10 +230,10 @@ def test_the_best_candidate_is_the_one_nearest_the_box_by_hand():
     boxes = np.array([[np.nan] * 4, [25, 25, 35, 35], [0, 10, 10, 20]], float)
     np.testing.assert_allclose(module.best_candidates(candidates, boxes), [[30, 30], [0, 0], [7, 7]])
     # step 1: (0, 0) is 10 px above the box, (12, 0) sqrt(2^2 + 10^2): the first; step 2: (7, 7), 3 px, nearest
-    np.testing.assert_allclose(module.box_distance(candidates[1], boxes[2]), [10, np.hypot(2, 10), np.hypot(40, 30)])
+    np.testing.assert_allclose(box_distance(candidates[1], boxes[2]), [10, np.hypot(2, 10), np.hypot(40, 30)])
     no_box = np.full((3, 4), np.nan)
     np.testing.assert_allclose(module.best_candidates(candidates, no_box), candidates[:, 0])
-    np.testing.assert_array_equal(module.looks(np.arange(4)), [1, 2, 3, 3])
+    np.testing.assert_array_equal(looked_frames(4), [1, 2, 3, 3])
 
 
 def test_peak_coverage_on_a_run_reproduces_the_road_ahead_and_bounds_every_rank(tiny_run, capsys):

@@ -4,7 +4,6 @@ app's default run folder is made this way; a folder given with ``hydra.run.dir=`
 
 from __future__ import annotations
 
-import multiprocessing
 import pickle
 import subprocess
 import sys
@@ -15,6 +14,7 @@ import yaml
 
 from drive.cli._hydra import CONFIGS, _fresh_dir
 from ..torchrun import ROOT, torchrun_env
+from .racing import released_together
 
 fresh = _fresh_dir.__wrapped__  # the uncached function: one call per launch
 
@@ -40,16 +40,9 @@ def _make(barrier, results, path):
 
 
 def test_two_launches_in_the_same_second_get_two_folders(tmp_path):
-    context = multiprocessing.get_context("fork")
     for trial in range(20):
         base = str(tmp_path / f"trial{trial}" / "2026-12-25_10-00-00")
-        barrier, results = context.Barrier(2), context.Queue()
-        procs = [context.Process(target=_make, args=(barrier, results, base)) for _ in range(2)]
-        for proc in procs:
-            proc.start()
-        made = sorted(results.get(timeout=120) for _ in procs)
-        for proc in procs:
-            proc.join()
+        made = released_together(_make, [(base,), (base,)])
         assert made == [base, f"{base}-1"], (trial, made)
 
 

@@ -8,7 +8,6 @@ a folder holding another run, and a refused sweep leaves the sweep folder's reco
 from __future__ import annotations
 
 import json
-import multiprocessing
 import os
 import signal
 import socket
@@ -29,6 +28,7 @@ from drive.runs.run_folder import (
 )
 
 from ..torchrun import ROOT, torchrun_env
+from .racing import released_together
 
 
 def _claim(barrier, results, folder) -> None:
@@ -42,16 +42,9 @@ def _claim(barrier, results, folder) -> None:
 
 
 def test_of_two_processes_claiming_one_folder_at_once_exactly_one_holds_it(tmp_path):
-    context = multiprocessing.get_context("fork")
     for trial in range(20):
         folder = tmp_path / f"run{trial}"
-        barrier, results = context.Barrier(2), context.Queue()
-        procs = [context.Process(target=_claim, args=(barrier, results, folder)) for _ in range(2)]
-        for proc in procs:
-            proc.start()
-        outcomes = sorted(results.get(timeout=120) for _ in procs)
-        for proc in procs:
-            proc.join()
+        outcomes = released_together(_claim, [(folder,), (folder,)])
         (_, winner), (refused, said) = outcomes
         assert [o[0] for o in outcomes] == ["claimed", "refused"], (trial, outcomes)
         assert f"process {winner} on {socket.gethostname()}" in said or "names no holder" in said

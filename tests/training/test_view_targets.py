@@ -14,7 +14,7 @@ from drive.agent import AgentConfig, ReplayBuffer, SACAgent
 from drive.agent.losses import anticipation_loss, anticipation_row_loss
 from drive.env import BatchDashCamEnv, EnvConfig, default_dataset, default_observer
 from drive.env.actions import action_to_fixation, fixation_to_action
-from drive.env.fixation import road_ahead, saliency_peaks
+from drive.env.fixation import road_ahead, saliency_peaks, view_candidates
 from drive.seeding import seed_everything
 from drive.training.rollout import collect_step, start, view_targets
 
@@ -30,6 +30,14 @@ def test_saliency_peaks_by_hand():
     np.testing.assert_allclose(saliency_peaks(saliency, 3, (20, 40), spacing=15), [[35, 5], [5, 15], [5, 15]])
     with pytest.raises(ValueError, match="count"):
         saliency_peaks(saliency, 0, (20, 40), 5)
+
+
+def test_view_candidates_are_the_road_ahead_then_the_peaks():
+    saliency = np.array([[0.1, 0.2, 0.3, 0.9],
+                         [0.8, 0.0, 0.7, 0.6]])
+    box = (0.0, 0.0, 20.0, 40.0)  # the whole 20x40 frame: the road ahead is (20, 10)
+    np.testing.assert_allclose(view_candidates(saliency, (20, 40), box, 2, spacing=5), [[20, 10], [35, 5], [5, 15]])
+    np.testing.assert_allclose(view_candidates(saliency, (20, 40), box, 0, spacing=5), [[20, 10]])  # view_peaks: 0
 
 
 def test_anticipation_row_loss_by_hand_and_its_mean_is_the_loss():
